@@ -1,0 +1,139 @@
+"""Reading and writing ``calibration.json`` (``scanstation-calibration/1``, interfaces.md)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
+
+from processing.camera import Camera, camera_from_arrays
+from processing.errors import InputError
+
+CALIBRATION_FORMAT = "scanstation-calibration/1"
+DIST_LENGTHS = (4, 5, 8, 12, 14)
+
+
+def _finite(values: list[float], what: str) -> list[float]:
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{what} has a non-finite number")
+    return values
+
+
+class CameraModel(BaseModel):
+    """One camera of calibration.json; extra fields are kept for compatible extensions."""
+
+    model_config = ConfigDict(extra="allow")
+
+    K: list[list[float]]
+    dist: list[float]
+    size: tuple[int, int]
+    R: list[list[float]]
+    t: list[float]
+
+    @field_validator("K", "R")
+    @classmethod
+    def _three_by_three(cls, m: list[list[float]]) -> list[list[float]]:
+        if len(m) != 3 or any(len(row) != 3 for row in m):
+            raise ValueError("must be a 3x3 matrix")
+        _finite([v for row in m for v in row], "matrix")
+        return m
+
+    @field_validator("dist")
+    @classmethod
+    def _dist_length(cls, d: list[float]) -> list[float]:
+        if len(d) not in DIST_LENGTHS:
+            raise ValueError(f"must have 4, 5, 8, 12 or 14 coefficients, not {len(d)}")
+        return _finite(d, "dist")
+
+    @field_validator("t")
+    @classmethod
+    def _translation(cls, t: list[float]) -> list[float]:
+        if len(t) != 3:
+            raise ValueError("must have 3 numbers")
+        return _finite(t, "t")
+
+    @field_validator("size")
+    @classmethod
+    def _positive_size(cls, size: tuple[int, int]) -> tuple[int, int]:
+        if size[0] <= 0 or size[1] <= 0:
+            raise ValueError("width and height must be positive")
+        return size
+
+    def to_camera(self) -> Camera:
+        return camera_from_arrays(self.K, self.dist, self.R, self.t, self.size)
+
+
+class CalibrationModel(BaseModel):
+    """The whole calibration.json document."""
+
+    model_config = ConfigDict(extra="allow")
+
+    format: str
+    cameras: dict[str, CameraModel]
+    rms: dict[str, float] | None = None
+
+    @field_validator("format")
+    @classmethod
+    def _known_format(cls, value: str) -> str:
+        if value != CALIBRATION_FORMAT:
+            raise ValueError(f"format is {value!r}, expected {CALIBRATION_FORMAT!r}")
+        return value
+
+
+def _first_error(error: ValidationError) -> str:
+    first = error.errors()[0]
+    where = ".".join(str(part) for part in first["loc"])
+    message = first["msg"].removeprefix("Value error, ")
+    return f"{where}: {message}" if where else message
+
+
+def load_calibration(path: Path, required: tuple[str, ...] = ()) -> dict[str, Camera]:
+    """Load calibration.json; raise InputError naming the file and the first problem."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise InputError(path, f"cannot read: {exc.strerror or exc}") from None
+    try:
+        document = json.loads(text, parse_constant=_reject_constant)
+    except ValueError as exc:
+        raise InputError(path, f"malformed JSON: {exc}") from None
+    try:
+        model = CalibrationModel.model_validate(document)
+    except ValidationError as exc:
+        raise InputError(path, _first_error(exc)) from None
+    missing = [name for name in required if name not in model.cameras]
+    if missing:
+        raise InputError(path, f"cameras.{missing[0]} is required")
+    return {name: cam.to_camera() for name, cam in model.cameras.items()}
+
+
+def _reject_constant(name: str) -> float:
+    raise ValueError(f"non-finite number {name}")
+
+
+def camera_to_dict(camera: Camera) -> dict[str, object]:
+    """The calibration.json entry of one camera."""
+    return {
+        "K": np.asarray(camera.K).tolist(),
+        "dist": np.asarray(camera.dist).ravel().tolist(),
+        "size": [camera.width, camera.height],
+        "R": np.asarray(camera.R).tolist(),
+        "t": np.asarray(camera.t).ravel().tolist(),
+    }
+
+
+def calibration_document(
+    cameras: dict[str, Camera], rms: dict[str, float] | None = None
+) -> dict[str, object]:
+    """A calibration.json document for the given cameras."""
+    document: dict[str, object] = {
+        "format": CALIBRATION_FORMAT,
+        "cameras": {name: camera_to_dict(cam) for name, cam in cameras.items()},
+    }
+    if rms is not None:
+        document["rms"] = rms
+    return document

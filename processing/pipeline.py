@@ -1,0 +1,139 @@
+"""The restoration pipeline of paper Fig. 2: depth image, shading correction, conformal flattening.
+
+Pure composition of the algorithm modules; the caller reads the bundle and writes the outputs.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from processing.camera import Camera
+from processing.cloud_outliers import remove_outliers
+from processing.depth_image import DepthImage, build_depth_image
+from processing.flatten import flatten_mesh
+from processing.meshing import mesh_from_depth_image
+from processing.shading import ShadingOptions, correct_shading
+from processing.texture_map import warp_to_flat
+
+DEFAULT_MESH_SPACING_PX = 16.0
+DEFAULT_DPI = 400.0
+
+
+@dataclass(frozen=True)
+class RestoreOptions:
+    """What to run and with which parameters."""
+
+    flatten: bool = True
+    shading: bool = True
+    pins: Literal["diameter", "bottom"] = "diameter"
+    isometric: bool = True
+    dpi: float = DEFAULT_DPI
+    mesh_spacing_px: float = DEFAULT_MESH_SPACING_PX
+    shading_options: ShadingOptions = field(default_factory=ShadingOptions)
+
+    def describe(self) -> str:
+        """One line naming every step and parameter, for the TIFF ImageDescription."""
+        steps = []
+        if self.shading:
+            o = self.shading_options
+            steps.append(
+                "shading correction (3D-guided illumination edges"
+                f"{', bleed correction' if o.bleed else ''}"
+                f"{', smooth lighting model' if o.smooth else ''}; Poisson reintegration of Y)"
+            )
+        if self.flatten:
+            steps.append(
+                f"least-squares conformal flattening (pins: {self.pins}"
+                f"{', as-rigid-as-possible isometric refinement' if self.isometric else ''};"
+                f" mesh spacing {self.mesh_spacing_px:g} px) texture-mapped at {self.dpi:g} ppi"
+            )
+        return "; ".join(steps) if steps else "no correction"
+
+
+@dataclass
+class RestoreResult:
+    """The restored image (float32 in [0,1], RGB or RGBA), its sampling and what was done."""
+
+    image: np.ndarray
+    dpi: float | None
+    intermediates: dict[str, np.ndarray]
+    report: dict[str, object]
+
+
+class StageTimer:
+    """Wall-clock time per pipeline stage, in seconds."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = {}
+
+    @contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - start
+
+
+def restore(
+    still: np.ndarray,
+    camera: Camera,
+    points: np.ndarray,
+    faces: np.ndarray | None,
+    options: RestoreOptions,
+    timer_factory: Callable[[], StageTimer] = StageTimer,
+) -> RestoreResult:
+    """Restore the 2D content of a distorted document (paper Sec. 3-5)."""
+    timer = timer_factory()
+    report: dict[str, object] = {"points_in": len(points)}
+    with timer.stage("outliers"):
+        if faces is None:
+            keep = remove_outliers(points)
+            points = points[keep]
+            report["outliers_removed"] = int((~keep).sum())
+    with timer.stage("depth_image"):
+        depth = build_depth_image(points, faces, camera)
+    report["surface_pixels"] = int(depth.mask.sum())
+    intermediates: dict[str, np.ndarray] = {}
+    image = still
+    if options.shading:
+        with timer.stage("shading"):
+            shaded = correct_shading(still, depth, options.shading_options)
+        image = shaded.image
+        intermediates["illumination_edges"] = shaded.illumination_edges
+        intermediates["bleed_restored"] = shaded.bleed_restored
+        if shaded.shading is not None:
+            intermediates["shading"] = shaded.shading
+    if not options.flatten:
+        report["seconds"] = timer.seconds
+        return RestoreResult(image, None, intermediates, report)
+    flat_image, dpi = _flatten(image, depth, camera, options, timer, report)
+    report["seconds"] = timer.seconds
+    return RestoreResult(flat_image, dpi, intermediates, report)
+
+
+def _flatten(
+    image: np.ndarray,
+    depth: DepthImage,
+    camera: Camera,
+    options: RestoreOptions,
+    timer: StageTimer,
+    report: dict[str, object],
+) -> tuple[np.ndarray, float]:
+    with timer.stage("mesh"):
+        mesh = mesh_from_depth_image(depth, options.mesh_spacing_px)
+    report["mesh_vertices"] = len(mesh.vertices)
+    report["mesh_triangles"] = len(mesh.faces)
+    with timer.stage("flatten"):
+        flat = flatten_mesh(mesh, pins=options.pins, isometric=options.isometric)
+    report["distortion"] = flat.distortion.summary()
+    with timer.stage("texture_map"):
+        warped = warp_to_flat(image, mesh, flat.uv_mm, camera, options.dpi)
+    report["output_size"] = [int(warped.rgba.shape[1]), int(warped.rgba.shape[0])]
+    return warped.rgba, warped.dpi

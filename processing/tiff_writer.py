@@ -1,0 +1,60 @@
+"""Archival TIFF output: true resolution tags, provenance tags and an embedded sRGB profile."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+import tifffile
+
+from processing.icc_profile import srgb_icc_profile
+
+ARTIST_TAG = 315
+
+
+@dataclass(frozen=True)
+class TiffProvenance:
+    """The descriptive tags of an archival master."""
+
+    description: str
+    software: str
+    created: datetime
+    artist: str | None = None
+
+
+def quantize(image: np.ndarray, bits: int) -> np.ndarray:
+    """Float image in [0, 1] to unsigned integers of ``bits`` (8 or 16) with rounding."""
+    if bits not in (8, 16):
+        raise ValueError(f"bits must be 8 or 16, not {bits}")
+    top = 255 if bits == 8 else 65535
+    dtype = np.uint8 if bits == 8 else np.uint16
+    return np.round(np.clip(image, 0.0, 1.0) * top).astype(dtype)
+
+
+def write_archival_tiff(
+    path: Path, image: np.ndarray, dpi: float | None, provenance: TiffProvenance
+) -> None:
+    """Write RGB or RGBA (uint8/uint16) uncompressed, with ResolutionUnit inch when dpi is known."""
+    if image.ndim != 3 or image.shape[2] not in (3, 4):
+        raise ValueError(f"expected an RGB or RGBA image, got shape {image.shape}")
+    extratags = []
+    if provenance.artist:
+        extratags.append((ARTIST_TAG, "s", 0, provenance.artist, True))
+    options: dict[str, object] = {}
+    if dpi is not None:
+        options = {"resolution": (float(dpi), float(dpi)), "resolutionunit": "INCH"}
+    tifffile.imwrite(
+        path,
+        np.ascontiguousarray(image),
+        photometric="rgb",
+        extrasamples=("unassalpha",) if image.shape[2] == 4 else None,
+        description=provenance.description,
+        software=provenance.software,
+        datetime=provenance.created.strftime("%Y:%m:%d %H:%M:%S"),
+        iccprofile=srgb_icc_profile(),
+        extratags=extratags,
+        metadata=None,
+        **options,
+    )

@@ -1,0 +1,62 @@
+"""Archival TIFF: resolution, provenance tags and a well-formed embedded sRGB profile."""
+
+import struct
+from datetime import datetime
+
+import numpy as np
+import pytest
+import tifffile
+
+from processing.icc_profile import srgb_icc_profile, srgb_to_linear
+from processing.tiff_writer import TiffProvenance, quantize, write_archival_tiff
+
+
+def test_tags_and_pixels_survive(tmp_path):
+    image = (np.arange(4 * 5 * 4).reshape(4, 5, 4) * 1000).astype(np.uint16)
+    path = tmp_path / "out.tif"
+    when = datetime(2026, 1, 2, 3, 4, 5)
+    write_archival_tiff(path, image, 400.0, TiffProvenance("what was done", "sw 1", when, "Ann"))
+    with tifffile.TiffFile(path) as tif:
+        page = tif.pages[0]
+        np.testing.assert_array_equal(page.asarray(), image)
+        tags = {tag.name: tag.value for tag in page.tags.values()}
+    assert tags["XResolution"] == (400, 1) and tags["YResolution"] == (400, 1)
+    assert int(tags["ResolutionUnit"]) == 2  # inch
+    assert tags["ImageDescription"] == "what was done"
+    assert tags["Software"] == "sw 1"
+    assert tags["DateTime"] == "2026:01:02 03:04:05"
+    assert tags["Artist"] == "Ann"
+    assert tags["InterColorProfile"] == srgb_icc_profile()
+
+
+def test_fractional_dpi_is_kept(tmp_path):
+    path = tmp_path / "out.tif"
+    write_archival_tiff(path, np.zeros((2, 2, 3), np.uint8), 333.5,
+                        TiffProvenance("d", "s", datetime(2026, 1, 1)))
+    with tifffile.TiffFile(path) as tif:
+        num, den = tif.pages[0].tags["XResolution"].value
+    assert num / den == pytest.approx(333.5)
+
+
+def test_icc_profile_structure():
+    profile = srgb_icc_profile()
+    assert struct.unpack(">I", profile[:4])[0] == len(profile)
+    assert profile[12:24] == b"mntrRGB XYZ " and profile[36:40] == b"acsp"
+    count = struct.unpack(">I", profile[128:132])[0]
+    tags = {}
+    for i in range(count):
+        sig, offset, size = struct.unpack(">4sII", profile[132 + 12 * i: 144 + 12 * i])
+        assert offset % 4 == 0 and offset + size <= len(profile)
+        tags[sig] = profile[offset: offset + size]
+    assert set(tags) >= {b"desc", b"wtpt", b"rXYZ", b"gXYZ", b"bXYZ", b"rTRC", b"gTRC", b"bTRC"}
+    # the three primaries add up to the D50 white point, as an sRGB profile must
+    xyz = np.array([[struct.unpack(">i", tags[k][8 + 4 * j: 12 + 4 * j])[0] / 65536
+                     for j in range(3)] for k in (b"rXYZ", b"gXYZ", b"bXYZ")])
+    np.testing.assert_allclose(xyz.sum(axis=0), [0.9642, 1.0, 0.8249], atol=2e-3)
+    curve = np.frombuffer(tags[b"rTRC"][12:], ">u2") / 65535
+    np.testing.assert_allclose(curve, srgb_to_linear(np.linspace(0, 1, len(curve))), atol=1e-4)
+
+
+def test_quantize_rounds_and_clips():
+    np.testing.assert_array_equal(quantize(np.array([-1.0, 0.5, 2.0]), 8), [0, 128, 255])
+    assert quantize(np.array([1.0]), 16)[0] == 65535
