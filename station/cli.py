@@ -12,9 +12,7 @@ from processing.errors import InputError
 from processing.pipeline import DEFAULT_DPI, DEFAULT_MESH_SPACING_PX, RestoreOptions
 from processing.shading import ShadingOptions
 from station import __version__
-from station.demo_command import run_demo
 from station.process_command import run_process
-from station.simulate_command import SCENE_CHOICES, run_simulate
 
 
 def _positive(text: str) -> float:
@@ -75,14 +73,14 @@ def build_parser() -> argparse.ArgumentParser:
     _add_restore_options(process)
 
     simulate = commands.add_parser("simulate", help="write a simulated scan bundle")
-    simulate.add_argument("--scene", choices=SCENE_CHOICES, default="folds-map")
+    simulate.add_argument("--scene", default="map-folds", help="catalogue scene name")
     simulate.add_argument("--size", default="3072x2048", help="still image WxH")
     simulate.add_argument("--seed", type=int, default=0)
     simulate.add_argument("-o", "--output", type=Path, required=True, help="bundle directory")
 
     demo = commands.add_parser("demo", help="simulate a scan and restore it")
     demo.add_argument("-o", "--output", type=Path, required=True, help="demo directory")
-    demo.add_argument("--scene", choices=SCENE_CHOICES, default="folds-map")
+    demo.add_argument("--scene", default="map-folds", help="catalogue scene name")
     return parser
 
 
@@ -94,9 +92,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                                  args.save_intermediates)
             print(json.dumps({"restored": str(result.restored)}))
         elif args.command == "simulate":
+            from station.simulate_command import run_simulate  # the simulator only when asked
+
             print(json.dumps({"bundle": str(run_simulate(args.scene, args.size, args.seed,
                                                          args.output))}))
         elif args.command == "demo":
+            from station.demo_command import run_demo
+
             run_demo(args.output, args.scene)
     except InputError as exc:
         print(f"station: {exc}", file=sys.stderr)
