@@ -14,10 +14,10 @@ def _cell(value: object) -> str:
 
 
 def markdown_table(rows: Sequence[dict[str, object]]) -> str:
-    """Rows of equal keys as a GitHub-flavoured markdown table."""
+    """Rows as a GitHub-flavoured markdown table; columns are the union of keys, in order."""
     if not rows:
         return "(no rows)"
-    keys = list(rows[0])
+    keys = list(dict.fromkeys(key for row in rows for key in row))
     lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
     lines += ["| " + " | ".join(_cell(row.get(k, "")) for k in keys) + " |" for row in rows]
     return "\n".join(lines)

@@ -1,0 +1,72 @@
+"""Paper Fig. 8: checkerboard-corner accuracy of geometric correction, plus scale and orientation.
+
+Each of the five checkerboard scenes is rendered at 3072x2048, restored with `--no-shading`, and
+the 96 inner corners found in restored.tif are aligned to the true flat corners by a homography
+(the paper's measure). Scale error comes from the TIFF resolution tag, orientation error from the
+similarity between restored and true corners. A second block sweeps the mesh spacing.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from bench.scene_bundles import BenchBundle, make_bundle, read_rgb, tiff_dpi
+from processing.pipeline import DEFAULT_MESH_SPACING_PX, RestoreOptions
+from sim.evaluation import MM_PER_INCH, corner_accuracy, find_checkerboard_corners
+from sim.scenes import FIG8_SCENES
+from station.process_command import run_process
+
+TITLE = "Geometric correction (paper Fig. 8): corner error after projective alignment"
+SPACING_SWEEP = (8.0, 12.0, 16.0, 24.0, 32.0)
+SWEEP_SCENES = ("checker-folds", "checker-curl")
+TARGET_NATIVE_PX = 0.25
+
+
+def measure(bundle: BenchBundle, outdir: Path, spacing_px: float) -> dict[str, object]:
+    """Restore one bundle and measure its corners."""
+    options = RestoreOptions(shading=False, mesh_spacing_px=spacing_px)
+    start = time.perf_counter()
+    result = run_process(bundle.path, outdir, options)
+    seconds = time.perf_counter() - start
+    dpi = tiff_dpi(result.restored)
+    gray = cv2.cvtColor((read_rgb(result.restored) * 255).astype(np.uint8), cv2.COLOR_RGB2GRAY)
+    checker = bundle.truth["checkerboard"]
+    pattern = tuple(checker["inner_corners"])
+    corners = find_checkerboard_corners(gray, pattern)
+    row: dict[str, object] = {"scene": bundle.truth["scene"], "mesh px": spacing_px}
+    if corners is None:
+        return {**row, "corners found": 0}
+    true_mm = np.asarray(checker["corners_mm"])
+    acc = corner_accuracy(corners, dpi, true_mm, true_mm * dpi / MM_PER_INCH)
+    native = bundle.native_mm_per_px * dpi / MM_PER_INCH  # output pixels per native pixel
+    return {
+        **row,
+        "corners found": len(corners),
+        "mean px": acc.mean_px,
+        "std px": acc.std_px,
+        "mean mm": acc.mean_px * MM_PER_INCH / dpi,
+        "mean native px": acc.mean_px / native,
+        "target met": acc.mean_px / native <= TARGET_NATIVE_PX,
+        "scale err %": 100 * acc.scale_error,
+        "orient err deg": acc.orientation_error_deg,
+        "process s": seconds,
+    }
+
+
+def run() -> list[dict[str, object]]:
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        bundles = {name: make_bundle(name, folder) for name in FIG8_SCENES}
+        for name, bundle in bundles.items():
+            rows.append(measure(bundle, folder / f"out-{name}", DEFAULT_MESH_SPACING_PX))
+        for name in SWEEP_SCENES:
+            for spacing in SPACING_SWEEP:
+                if spacing != DEFAULT_MESH_SPACING_PX:
+                    rows.append(measure(bundles[name], folder / f"out-{name}-{spacing}", spacing))
+    return rows

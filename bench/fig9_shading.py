@@ -1,0 +1,64 @@
+"""Paper Fig. 9: PSNR of shading correction against the unshaded control.
+
+Seven scenes (sharp folds and smooth near-light shading) are rendered at 3072x2048 and processed
+with `--no-flatten`; PSNR (RGB, over the page's pixels) of the input and of the output against
+the unshaded control, raw and after one least-squares gain per channel. Each scene runs twice:
+the full correction and the paper's method alone (no smooth lighting model).
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+from bench.scene_bundles import make_bundle, read_rgb
+from processing.pipeline import RestoreOptions
+from processing.shading import ShadingOptions
+from sim.evaluation import gain_fitted, psnr
+from sim.scenes import FIG9_SCENES, SMOOTH_SHADING_SCENES
+from station.process_command import run_process
+
+TITLE = "Shading correction (paper Fig. 9): PSNR against the unshaded control, dB"
+VARIANTS = {
+    "full": ShadingOptions(),
+    "paper only": ShadingOptions(smooth=False),
+}
+
+
+def run() -> list[dict[str, object]]:
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        for name in FIG9_SCENES:
+            bundle = make_bundle(name, folder)
+            control, mask = bundle.control, bundle.mask
+            still = read_rgb(bundle.path / "still.png")
+            before = psnr(still, control, mask)
+            before_gain = psnr(gain_fitted(still, control, mask), control, mask)
+            for variant, shading in VARIANTS.items():
+                options = RestoreOptions(flatten=False, shading_options=shading)
+                start = time.perf_counter()
+                result = run_process(bundle.path, folder / f"out-{name}-{variant}", options)
+                seconds = time.perf_counter() - start
+                after = read_rgb(result.restored)
+                after_gain = psnr(gain_fitted(after, control, mask), control, mask)
+                rows.append({
+                    "scene": name,
+                    "kind": "smooth" if name in SMOOTH_SHADING_SCENES else "sharp",
+                    "variant": variant,
+                    "input": before,
+                    "output": psnr(after, control, mask),
+                    "input gain-fit": before_gain,
+                    "output gain-fit": after_gain,
+                    "gain dB": after_gain - before_gain,
+                    "process s": seconds,
+                })
+    return rows + [_mean_row(rows, variant) for variant in VARIANTS]
+
+
+def _mean_row(rows: list[dict[str, object]], variant: str) -> dict[str, object]:
+    mine = [row for row in rows if row["variant"] == variant]
+    keys = ("input", "output", "input gain-fit", "output gain-fit", "gain dB", "process s")
+    mean = {key: sum(float(row[key]) for row in mine) / len(mine) for key in keys}
+    return {"scene": f"mean of {len(mine)}", "kind": "all", "variant": variant, **mean}
