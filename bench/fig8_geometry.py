@@ -17,8 +17,13 @@ import numpy as np
 
 from bench.scene_bundles import BenchBundle, make_bundle, read_rgb, tiff_dpi
 from processing.pipeline import DEFAULT_MESH_SPACING_PX, RestoreOptions
-from sim.evaluation import MM_PER_INCH, corner_accuracy, find_checkerboard_corners
-from sim.scenes import FIG8_SCENES
+from sim.evaluation import (
+    MM_PER_INCH,
+    corner_accuracy,
+    find_checkerboard_corners,
+    page_rotation_in_image,
+)
+from sim.scenes import FIG8_SCENES, make_scene
 from station.process_command import run_process
 
 TITLE = "Geometric correction (paper Fig. 8): corner error after projective alignment"
@@ -37,12 +42,13 @@ def measure(bundle: BenchBundle, outdir: Path, spacing_px: float) -> dict[str, o
     gray = cv2.cvtColor((read_rgb(result.restored) * 255).astype(np.uint8), cv2.COLOR_RGB2GRAY)
     checker = bundle.truth["checkerboard"]
     pattern = tuple(checker["inner_corners"])
-    corners = find_checkerboard_corners(gray, pattern)
+    corners = find_checkerboard_corners(gray, pattern, checker["square_mm"] * dpi / MM_PER_INCH)
     row: dict[str, object] = {"scene": bundle.truth["scene"], "mesh px": spacing_px}
     if corners is None:
         return {**row, "corners found": 0}
     true_mm = np.asarray(checker["corners_mm"])
-    acc = corner_accuracy(corners, dpi, true_mm, true_mm * dpi / MM_PER_INCH)
+    upright = page_rotation_in_image(make_scene(bundle.truth["scene"], bundle.still_size))
+    acc = corner_accuracy(corners, dpi, true_mm, true_mm * dpi / MM_PER_INCH, upright)
     native = bundle.native_mm_per_px * dpi / MM_PER_INCH  # output pixels per native pixel
     return {
         **row,

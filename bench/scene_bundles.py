@@ -31,6 +31,11 @@ class BenchBundle:
         return cv2.imread(str(self.path / "ground_truth" / "mask.png"), cv2.IMREAD_GRAYSCALE) > 127
 
     @property
+    def still_size(self) -> tuple[int, int]:
+        width, height = self.truth["still"]["size"]
+        return int(width), int(height)
+
+    @property
     def native_mm_per_px(self) -> float:
         """Mean size of a still-camera pixel on the page, from page area over page pixels."""
         width, height = self.truth["page_size_mm"]

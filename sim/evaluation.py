@@ -7,7 +7,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from sim.scene import Scene
+
 MM_PER_INCH = 25.4
+DETECT_SQUARE_PX = 48.0
 
 
 @dataclass(frozen=True)
@@ -27,16 +30,31 @@ class CornerAccuracy:
         return float(self.errors_px.std())
 
 
-def find_checkerboard_corners(gray: np.ndarray, pattern: tuple[int, int]) -> np.ndarray | None:
-    """Inner corners (rows*cols, 2) ordered row by row from the top-left, or None if not found."""
-    image = np.ascontiguousarray(gray)
-    found, corners = cv2.findChessboardCornersSB(
-        image, pattern, flags=cv2.CALIB_CB_ACCURACY | cv2.CALIB_CB_NORMALIZE_IMAGE
+def find_checkerboard_corners(
+    gray: np.ndarray, pattern: tuple[int, int], square_px: float
+) -> np.ndarray | None:
+    """Inner corners (rows*cols, 2) ordered row by row from the top-left, or None if not found.
+
+    Found on a copy scaled to about DETECT_SQUARE_PX per square (the detectors fail on very large
+    squares), then refined at full resolution with cv2.cornerSubPix.
+    """
+    scale = min(1.0, DETECT_SQUARE_PX / square_px)
+    small = cv2.resize(gray, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    found, corners = cv2.findChessboardCorners(
+        small, pattern, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
     )
     if not found:
+        found, corners = cv2.findChessboardCornersSB(small, pattern,
+                                                     flags=cv2.CALIB_CB_NORMALIZE_IMAGE)
+    if not found:
         return None
+    corners = (corners.reshape(-1, 2) + 0.5) / scale - 0.5
+    half = max(3, int(square_px / 4))
+    criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 100, 1e-4)
+    start = corners.astype(np.float32).reshape(-1, 1, 2)
+    refined = cv2.cornerSubPix(np.ascontiguousarray(gray), start, (half, half), (-1, -1), criteria)
     cols, rows = pattern
-    grid = corners.reshape(rows, cols, 2)
+    grid = refined.reshape(rows, cols, 2)
     if grid[0, 0, 1] > grid[-1, 0, 1]:
         grid = grid[::-1]
     if grid[0, 0, 0] > grid[0, -1, 0]:
@@ -56,16 +74,34 @@ def fit_similarity(source: np.ndarray, target: np.ndarray) -> tuple[float, float
     return scale, float(np.arctan2(rot[1, 0], rot[0, 0])), mu_t - scale * rot @ mu_s
 
 
+def page_rotation_in_image(scene: Scene, samples: int = 25) -> float:
+    """Rotation (radians) of the best similarity from the flat page to its still image.
+
+    "Upright" output shows the document as the still image does, so this is the rotation a
+    correctly oriented restoration has relative to the page's own axes.
+    """
+    width, height = scene.page_size
+    u, v = np.meshgrid(np.linspace(0, width, samples), np.linspace(0, height, samples))
+    page = np.column_stack([u.ravel(), v.ravel()])
+    pixels = scene.still.project(scene.sheet.points(page[:, 0], page[:, 1]))
+    return fit_similarity(page, pixels)[1]
+
+
 def corner_accuracy(
     restored_corners_px: np.ndarray, dpi: float, true_corners_mm: np.ndarray,
-    control_corners_px: np.ndarray,
+    control_corners_px: np.ndarray, expected_rotation: float = 0.0,
 ) -> CornerAccuracy:
-    """Paper Fig. 8 measure plus the physical scale and orientation of the restored image."""
+    """Paper Fig. 8 measure plus the physical scale and orientation of the restored image.
+
+    ``expected_rotation`` (radians) is the rotation of a correctly upright output relative to
+    the page axes (see page_rotation_in_image).
+    """
     homography, _ = cv2.findHomography(restored_corners_px, control_corners_px, 0)
     mapped = cv2.perspectiveTransform(restored_corners_px.reshape(-1, 1, 2), homography)
     errors = np.linalg.norm(mapped.reshape(-1, 2) - control_corners_px, axis=1)
     scale, angle, _ = fit_similarity(restored_corners_px * MM_PER_INCH / dpi, true_corners_mm)
-    return CornerAccuracy(errors, abs(1.0 / scale - 1.0), float(np.degrees(abs(angle))))
+    error = np.angle(np.exp(-1j * (angle + expected_rotation)))
+    return CornerAccuracy(errors, abs(1.0 / scale - 1.0), float(np.degrees(abs(error))))
 
 
 def psnr(image: np.ndarray, reference: np.ndarray, mask: np.ndarray | None = None) -> float:
