@@ -1,0 +1,203 @@
+"""3D-guided shading correction of the still image, paper Sec. 5, plus a smooth lighting model.
+
+Pipeline on the luminance Y of YUV (Sec. 5), in the log domain where the intrinsic model I = L R
+(Eq. 4) is additive:
+
+1. creases of the depth image (normal discontinuities) and Canny edges of the RGB image; the RGB
+   edges within ``coincidence_mm`` of a crease are illumination pixels (Sec. 5.1), widened by
+   ``zero_radius_px`` to cover the blur of the shading step;
+2. bleed correction (Sec. 5.3): illumination pixels whose RGB gradient direction differs from the
+   crease's by more than ``bleed_angle_deg`` keep the component of their gradient along the crease
+   (the content edge crossing it) and lose the component across it (the shading step);
+3. smooth lighting model (beyond the paper): log shading fitted from the geometry
+   (:mod:`processing.shading.lighting_model`) with crease-sharpened normals, normalised so that the
+   brightest-lit paper keeps its value, and divided out. Illumination pixels where the model
+   predicts no shading step (less than ``min_step``, e.g. even lighting) are left alone;
+4. Poisson reintegration (Sec. 5.2, Eq. 5-6) of the gradient of the (model-corrected) log
+   luminance, zeroed at the illumination pixels, Dirichlet boundary = the (model-corrected) input.
+   With the model, the solution is also held to the model-corrected luminance with a screening
+   length ``screening_mm``, so that the zeroed gradients are reintegrated locally instead of
+   spreading their residual over the whole page.
+
+The corrected luminance is recombined with the chrominance: the original UV as in the paper, or
+UV scaled by the same gain, which keeps the chromaticity under white light. Pixels without surface
+keep their input values.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import cv2
+import numpy as np
+
+from processing.depth_image import DepthImage
+from processing.errors import InputError
+from processing.shading.bleed import bleed_pixels
+from processing.shading.color import rgb_to_yuv, yuv_to_rgb
+from processing.shading.creases import crease_distance, detect_creases
+from processing.shading.illumination_edges import (
+    SOBEL_STEP_RESPONSE,
+    dilate,
+    full_resolution_distance,
+    illumination_pixels,
+    matching_modelled_step,
+    rgb_edges,
+)
+from processing.shading.lighting_model import LUMINANCE_FLOOR, SmoothShading, smooth_shading
+from processing.shading.normals import surface_geometry
+from processing.shading.poisson import forward_gradient, reintegrate
+
+
+GATE = True
+STEP_OFFSET_PX = 2.0
+
+
+@dataclass(frozen=True)
+class ShadingOptions:
+    """Switches and parameters of :func:`correct_shading`."""
+
+    edges: bool = True  # zero the gradient at illumination edges and reintegrate (Sec. 5.1-5.2)
+    bleed: bool = True  # bleed correction (Sec. 5.3)
+    smooth: bool = True  # divide out the fitted smooth lighting model
+    canny_low: float = 0.02  # Canny hysteresis thresholds, as the step of a sharp edge (0..1)
+    canny_high: float = 0.06
+    normal_sigma_mm: float = 1.5  # smoothing of the depth image before taking normals
+    crease_min_angle_deg: float = 5.0  # smallest fold angle detected as a crease
+    coincidence_mm: float = 0.6  # RGB edge to crease distance for an illumination pixel
+    zero_radius_px: int = 1  # illumination pixels widened by this many pixels
+    bleed_angle_deg: float = 30.0
+    step_tolerance: float = 0.3
+    min_step: float = 0.03  # smallest modelled log-shading step at a crease to zero (smooth on)
+    screening_mm: float = 5.0  # attachment length to the model-corrected image (smooth on)
+    chroma: Literal["original", "scaled"] = "scaled"
+
+
+@dataclass
+class ShadingResult:
+    """Corrected image and the intermediates of :func:`correct_shading`."""
+
+    image: np.ndarray  # (H,W,3) float32 in [0,1]
+    illumination_edges: np.ndarray  # (H,W) bool, pixels whose gradient was zeroed
+    bleed_restored: np.ndarray  # (H,W) bool, illumination pixels keeping their content gradient
+    shading: np.ndarray | None  # (H,W) float32 smooth shading estimate (1 = brightest paper)
+
+
+def _check_inputs(image: np.ndarray, depth: DepthImage) -> None:
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise InputError("image", f"expected an (H, W, 3) RGB image, got shape {image.shape}")
+    if depth.mask.shape != image.shape[:2] or depth.xyz.shape != (*image.shape[:2], 3):
+        raise InputError(
+            "depth image",
+            f"size {depth.mask.shape[::-1]} does not match the image {image.shape[1::-1]}",
+        )
+
+
+def _touching_edges(pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Forward-difference edges (x, y) with at least one end in ``pixels``."""
+    ex = pixels.copy()
+    ex[:, :-1] |= pixels[:, 1:]
+    ey = pixels.copy()
+    ey[:-1, :] |= pixels[1:, :]
+    return ex, ey
+
+
+def _along_crease(
+    gx: np.ndarray, gy: np.ndarray, pixels: np.ndarray, crease_orientation: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The gradient at ``pixels`` (in ``np.nonzero`` order) projected onto the crease's own
+    direction: the part of a content edge crossing the crease that is not the shading step."""
+    theta = crease_orientation[pixels]
+    tx, ty = -np.sin(theta), np.cos(theta)
+    along = gx[pixels] * tx + gy[pixels] * ty
+    return along * tx, along * ty
+
+
+def correct_shading(
+    image: np.ndarray, depth: DepthImage, options: ShadingOptions | None = None
+) -> ShadingResult:
+    """Remove shading from the still image using the document's geometry (see module docs)."""
+    options = options or ShadingOptions()
+    image = np.asarray(image, np.float32)
+    _check_inputs(image, depth)
+    mask = np.asarray(depth.mask, bool)
+    h, w = mask.shape
+    nothing = np.zeros((h, w), bool)
+    if not (options.edges or options.smooth) or mask.sum() < 16:
+        return ShadingResult(image.copy(), nothing, nothing.copy(), None)
+
+    yuv = rgb_to_yuv(image)
+    log_y = np.log(np.maximum(yuv[..., 0], LUMINANCE_FLOOR))
+
+    sigma = options.normal_sigma_mm
+    geometry = surface_geometry(depth.xyz, mask, sigma)
+    creases = detect_creases(geometry, sigma, options.crease_min_angle_deg)
+    dist_working = crease_distance(creases)
+    pitch_mm = geometry.pitch_mm * dist_working.shape[1] / w
+    dist_px = full_resolution_distance(dist_working, (h, w))
+
+    edges = rgb_edges(image, options.canny_low, options.canny_high) & mask
+    near = illumination_pixels(edges, dist_px, options.coincidence_mm / pitch_mm)
+    crease_orientation = cv2.resize(creases.orientation, (w, h), interpolation=cv2.INTER_NEAREST)
+    candidates = dilate(near, options.zero_radius_px) & mask
+    bleed = nothing.copy()
+    if options.bleed:
+        bleed = bleed_pixels(
+            image,
+            candidates,
+            crease_orientation,
+            options.bleed_angle_deg,
+            options.canny_low * SOBEL_STEP_RESPONSE,
+        )
+
+    log_shading = np.zeros((h, w), np.float32)
+    shading = None
+    if options.smooth:
+        model: SmoothShading = smooth_shading(
+            image,
+            edges & ~(candidates & ~bleed),
+            geometry,
+            dist_working,
+            options.coincidence_mm,
+            near & ~bleed,
+            crease_orientation,
+        )
+        log_shading = np.where(mask, model.log_shading, 0.0).astype(np.float32)
+        shading = np.exp(log_shading).astype(np.float32)
+        if GATE:
+            near = matching_modelled_step(
+                near, log_y, log_shading, crease_orientation, STEP_OFFSET_PX, options.step_tolerance, options.min_step
+            )
+            candidates = dilate(near, options.zero_radius_px) & mask
+            bleed &= candidates
+        else:
+            stepped = model.step_near_creases >= options.min_step
+            candidates &= stepped
+            bleed &= stepped
+
+    if not options.edges:
+        gain = np.exp(-log_shading)
+        illumination = nothing
+        bleed = nothing.copy()
+    else:
+        illumination = candidates & ~bleed
+        corrected = log_y - log_shading
+        gx, gy = forward_gradient(corrected)
+        along_x, along_y = _along_crease(gx, gy, bleed, crease_orientation)
+        zero_x, zero_y = _touching_edges(illumination)
+        gx[zero_x] = 0.0
+        gy[zero_y] = 0.0
+        gx[bleed] = along_x
+        gy[bleed] = along_y
+        screening = (pitch_mm / options.screening_mm) ** 2 if options.smooth else 0.0
+        gain = np.exp(reintegrate(corrected, gx, gy, screening) - log_y)
+
+    out = yuv.copy()
+    out[..., 0] *= gain
+    if options.chroma == "scaled":
+        out[..., 1:] *= gain[..., None]
+    rgb = yuv_to_rgb(out)
+    np.clip(rgb, 0.0, 1.0, out=rgb)
+    rgb[~mask] = image[~mask]
+    return ShadingResult(rgb.astype(np.float32), illumination, bleed, shading)

@@ -1,0 +1,85 @@
+"""Geometric discontinuities of I_d (paper Sec. 5.1): creases, where the surface normal jumps.
+
+A sharp fold is a discontinuity of the normal, not of depth (a depth step in the interpolated depth
+image shows as a steep ramp with a crease at each end). After smoothing at scale ``sigma`` a normal
+jump of angle ``theta`` becomes a peak of the normal's rate of change of height
+``theta / (sigma sqrt(2 pi))``, whereas smooth bending (a curl) has a rate that varies slowly. The
+crease strength is the fine-scale rate minus the rate after smoothing three times wider (a top-hat
+that removes smooth bending), thinned to ridge lines by non-maximum suppression across the crease
+(as in Canny) and thresholded in terms of the smallest fold angle to detect.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import cv2
+import numpy as np
+from scipy import ndimage
+
+from processing.shading.normals import SurfaceGeometry, masked_gaussian, normal_variation
+
+COARSE_SCALE = 3.0
+
+
+@dataclass(frozen=True)
+class Creases:
+    """Crease ridges on the working grid of a :class:`SurfaceGeometry`."""
+
+    ridge: np.ndarray  # (h,w) bool, one-pixel-wide crease lines
+    strength: np.ndarray  # (h,w) float32 top-hat rate of normal change, rad/mm
+    orientation: np.ndarray  # (h,w) float32 angle of the across-crease direction, rad
+
+
+def crease_threshold(min_angle_deg: float, sigma_mm: float) -> float:
+    """Top-hat peak (rad/mm) of a normal jump of ``min_angle_deg`` smoothed at ``sigma_mm``."""
+    peak = np.deg2rad(min_angle_deg) / (sigma_mm * np.sqrt(2.0 * np.pi))
+    return float(peak * (1.0 - 1.0 / COARSE_SCALE))
+
+
+def _non_maximum_suppression(strength: np.ndarray, orientation: np.ndarray) -> np.ndarray:
+    """Pixels not smaller than both neighbours one pixel away along ``orientation``."""
+    h, w = strength.shape
+    cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+    dc, dr = np.cos(orientation), np.sin(orientation)
+    ahead = cv2.remap(strength, cols + dc, rows + dr, cv2.INTER_LINEAR, borderValue=0.0)
+    behind = cv2.remap(strength, cols - dc, rows - dr, cv2.INTER_LINEAR, borderValue=0.0)
+    return (strength >= ahead) & (strength >= behind)
+
+
+def detect_creases(geometry: SurfaceGeometry, sigma_mm: float, min_angle_deg: float) -> Creases:
+    """Crease ridges of the smoothed surface: top-hat normal-change rate, non-maximum suppressed,
+    above the peak of a fold of ``min_angle_deg``; pixels within two working pixels of the edge of
+    the surface are not examined (one-sided smoothing there)."""
+    valid = geometry.valid
+    fine, orientation = normal_variation(geometry.normals, geometry.pitch_mm)
+    coarse_sigma_px = (COARSE_SCALE - 1.0) * sigma_mm / geometry.pitch_mm
+    wide = masked_gaussian(geometry.normals, valid.astype(np.float32), coarse_sigma_px)
+    wide /= np.maximum(np.linalg.norm(wide, axis=-1, keepdims=True), 1e-9)
+    coarse, _ = normal_variation(wide, geometry.pitch_mm)
+    inner = cv2.erode(valid.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    strength = np.where(inner, fine - coarse, 0.0).astype(np.float32)
+    ridge = _non_maximum_suppression(strength, orientation)
+    ridge &= strength > crease_threshold(min_angle_deg, sigma_mm)
+    return Creases(ridge, strength, orientation)
+
+
+def crease_distance(creases: Creases) -> np.ndarray:
+    """Distance (working pixels) of every working-grid pixel to the nearest crease ridge pixel."""
+    if not creases.ridge.any():
+        return np.full(creases.ridge.shape, np.inf, np.float32)
+    return cv2.distanceTransform((~creases.ridge).astype(np.uint8), cv2.DIST_L2, 5)
+
+
+def sharpen_normals(geometry: SurfaceGeometry, band: np.ndarray) -> SurfaceGeometry:
+    """Undo the smoothing blur across creases: inside ``band`` (pixels near a crease ridge) each
+    normal is replaced by that of the nearest valid pixel outside the band, which lies on the same
+    side of the crease, so the normal field steps at the ridge instead of turning gradually."""
+    source = geometry.valid & ~band
+    if not source.any() or not band.any():
+        return geometry
+    _, (rows, cols) = ndimage.distance_transform_edt(~source, return_indices=True)
+    normals = geometry.normals.copy()
+    inside = band & geometry.valid
+    normals[inside] = geometry.normals[rows[inside], cols[inside]]
+    return replace(geometry, normals=normals)

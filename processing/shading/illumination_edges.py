@@ -1,0 +1,75 @@
+"""Illumination edges, paper Sec. 5.1: RGB edges that coincide with geometric discontinuities."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from scipy import ndimage
+
+SOBEL_STEP_RESPONSE = 4.0  # 3x3 Sobel response to a unit step between two pixels
+
+
+def rgb_edges(image: np.ndarray, low_step: float, high_step: float) -> np.ndarray:
+    """Canny edges of the RGB image (OpenCV's multichannel Canny, L2 gradient), with hysteresis
+    thresholds given as the intensity step (fraction of full scale) of a sharp edge."""
+    rgb8 = cv2.convertScaleAbs(np.asarray(image, np.float32), alpha=255.0)
+    scale = 255.0 * SOBEL_STEP_RESPONSE
+    return cv2.Canny(rgb8, low_step * scale, high_step * scale, L2gradient=True) > 0
+
+
+def full_resolution_distance(distance_working: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Bilinear upsampling of a working-grid distance map (working pixels) to the image grid,
+    converted to image pixels."""
+    h, w = shape
+    scale = w / distance_working.shape[1]
+    finite = np.where(np.isfinite(distance_working), distance_working, 1e6).astype(np.float32)
+    return cv2.resize(finite, (w, h), interpolation=cv2.INTER_LINEAR) * np.float32(scale)
+
+
+def illumination_pixels(
+    edges: np.ndarray, crease_distance_px: np.ndarray, radius_px: float
+) -> np.ndarray:
+    """RGB edge pixels within ``radius_px`` of a crease ridge: the illumination pixels {E_i}."""
+    return edges & (crease_distance_px <= radius_px)
+
+
+def dilate(mask: np.ndarray, radius_px: int) -> np.ndarray:
+    """Binary dilation with a (2r+1)^2 square."""
+    if radius_px <= 0:
+        return mask.copy()
+    kernel = np.ones((2 * radius_px + 1, 2 * radius_px + 1), np.uint8)
+    return cv2.dilate(mask.astype(np.uint8), kernel).astype(bool)
+
+
+def across_difference(
+    values: np.ndarray, rows: np.ndarray, cols: np.ndarray, orientation: np.ndarray, offset: float
+) -> np.ndarray:
+    """``values`` (bilinear) at ``offset`` pixels ahead minus ``offset`` behind each pixel along
+    its across-crease ``orientation`` (rad)."""
+    dc, dr = offset * np.cos(orientation), offset * np.sin(orientation)
+    ahead = ndimage.map_coordinates(values, [rows + dr, cols + dc], order=1, mode="nearest")
+    behind = ndimage.map_coordinates(values, [rows - dr, cols - dc], order=1, mode="nearest")
+    return ahead - behind
+
+
+def matching_modelled_step(
+    pixels: np.ndarray,
+    log_y: np.ndarray,
+    log_shading: np.ndarray,
+    orientation: np.ndarray,
+    offset_px: float,
+    tolerance: float,
+    min_step: float,
+) -> np.ndarray:
+    """The ``pixels`` whose log-luminance step across the crease (over +-``offset_px``) matches
+    the lighting model's step there to within ``tolerance`` of it, the model's step being at least
+    ``min_step``: illumination edges as the model predicts them, not content edges that merely
+    run close to a crease."""
+    r, c = np.nonzero(pixels)
+    theta = orientation[r, c]
+    observed = across_difference(log_y, r, c, theta, offset_px)
+    modelled = across_difference(log_shading, r, c, theta, offset_px)
+    ok = (np.abs(modelled) >= min_step) & (np.abs(observed - modelled) <= tolerance * np.abs(modelled))
+    out = np.zeros_like(pixels)
+    out[r[ok], c[ok]] = True
+    return out

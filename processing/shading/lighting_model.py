@@ -1,0 +1,202 @@
+"""Smooth shading from the known geometry: a low-order lighting model fitted to the image.
+
+Beyond the paper, which cannot remove smooth shading (Sec. 7). With I = L * R (Eq. 4) and white
+light, log I_c = log L + log R_c for each colour channel c, and the reflectance R is constant
+except across content edges. The log shading is modelled as a linear combination of basis
+functions of the surface normal and position (Lambertian shading from distant or near lights varies
+smoothly with both) and fitted in the gradient domain: differences of log I between pixel pairs
+along rows and columns, over spans of a few millimetres to several centimetres, for pairs whose
+segment crosses no content edge and whose ends lie off the creases. Differences remove the unknown
+reflectance level and the excluded content edges its changes. Shading changes all channels alike,
+so pairs whose channels change differently (chromatic reflectance gradients that no edge marks)
+are left out, and an iteratively reweighted (Huber) fit discounts what is left.
+
+The normals are smoothed at a few millimetres, which blurs the shading step of a fold over the
+crease band; within that band each normal is replaced by the one on its side of the crease
+(:func:`processing.shading.creases.sharpen_normals`), so the model steps at the crease.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy import ndimage
+
+from processing.shading.creases import sharpen_normals
+from processing.shading.normals import SurfaceGeometry
+from processing.shading.step_alignment import align_steps_to_edges
+
+SPANS_MM = (2.0, 4.0, 8.0, 16.0, 32.0, 64.0)
+PAIRS_PER_SPAN = 40_000
+HUBER_K = 1.345
+IRLS_ITERATIONS = 8
+LUMINANCE_FLOOR = 0.01
+SHARPEN_BAND_SIGMAS = 2.5
+WHITE_PERCENTILE = 99.0
+MAX_CHROMA_CHANGE = 0.02  # largest channel disagreement (log units) of a shading-only pair
+RIDGE = 1e-6
+
+
+@dataclass(frozen=True)
+class SmoothShading:
+    """The fitted model on the image grid."""
+
+    log_shading: np.ndarray  # (H,W) float32, 0 at the brightest-lit paper
+    step_near_creases: np.ndarray  # (H,W) float32 local range of the log shading (crease steps)
+
+
+def lighting_basis(geometry: SurfaceGeometry) -> np.ndarray:
+    """Basis functions (K, h, w) of the normal (n_x, n_y and their products), the position
+    (x, y up to cubic terms, z), and normal-position products (the light direction of a near
+    light varies over the page); positions are centred and scaled to the surface's extent."""
+    valid = geometry.valid
+    xyz = geometry.xyz
+    centre = np.array([np.median(xyz[..., i][valid]) for i in range(3)], dtype=np.float32)
+    span = max(float(np.ptp(xyz[..., 0][valid])), float(np.ptp(xyz[..., 1][valid])), 1e-6) / 2
+    x, y, z = ((xyz - centre) / span).transpose(2, 0, 1)
+    nx, ny = geometry.normals[..., 0], geometry.normals[..., 1]
+    terms = [
+        nx, ny, nx * nx, nx * ny, ny * ny,
+        x, y, x * x, x * y, y * y, x**3, x * x * y, x * y * y, y**3, z,
+        nx * x, nx * y, ny * x, ny * y,
+    ]
+    basis = np.stack(terms).astype(np.float32)
+    basis[:, ~valid] = 0.0
+    return basis
+
+
+def _segment_pairs(
+    endpoint_ok: np.ndarray, blocked: np.ndarray, span: int, axis: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Flat indices (a, b) of pairs b = a + span along ``axis`` with both ends ok and no blocked
+    pixel on the closed segment between them."""
+    h, w = endpoint_ok.shape
+    c = np.cumsum(blocked, axis=axis, dtype=np.int32)
+    c = np.concatenate([np.zeros((1, w) if axis == 0 else (h, 1), np.int32), c], axis=axis)
+    if axis == 1:
+        ok = endpoint_ok[:, :-span] & endpoint_ok[:, span:]
+        ok &= (c[:, span + 1 :] - c[:, : w - span]) == 0
+        r, col = np.nonzero(ok)
+        a = r * w + col
+        return a, a + span
+    ok = endpoint_ok[:-span] & endpoint_ok[span:]
+    ok &= (c[span + 1 :] - c[: h - span]) == 0
+    r, col = np.nonzero(ok)
+    a = r * w + col
+    return a, a + span * w
+
+
+def _huber_irls(a: np.ndarray, b: np.ndarray, groups: np.ndarray) -> np.ndarray:
+    """Robust least squares min sum huber(r / s_g), r = a @ x - b, with s_g the MAD scale of
+    each group's residuals (one group per span), re-estimated at every iteration."""
+    x = np.zeros(a.shape[1])
+    weights = np.ones(len(b))
+    n_groups = int(groups.max()) + 1
+    reg = RIDGE * np.eye(a.shape[1])
+    for _ in range(IRLS_ITERATIONS):
+        aw = a * weights[:, None]
+        x = np.linalg.solve(aw.T @ a + reg * weights.sum(), aw.T @ b)
+        r = a @ x - b
+        scale = np.ones(n_groups)
+        for g in range(n_groups):
+            rg = r[groups == g]
+            if len(rg):
+                scale[g] = max(1.4826 * np.median(np.abs(rg)), 1e-4)
+        u = np.abs(r) / scale[groups]
+        weights = np.where(u <= HUBER_K, 1.0, HUBER_K / np.maximum(u, 1e-12)) / scale[groups] ** 2
+    return x
+
+
+def fit_log_shading(
+    log_rgb: np.ndarray,
+    geometry: SurfaceGeometry,
+    endpoint_ok: np.ndarray,
+    blocked: np.ndarray,
+    seed: int = 0,
+) -> np.ndarray:
+    """Fitted log shading (h, w) on the working grid, zero mean over the valid pixels.
+    ``log_rgb``: (h, w, 3) log intensities; ``endpoint_ok``: pixels usable as pair ends;
+    ``blocked``: content-edge pixels no pair may span."""
+    basis = lighting_basis(geometry)
+    flat_basis = basis.reshape(len(basis), -1)
+    flat_log = log_rgb.reshape(-1, 3)
+    rng = np.random.default_rng(seed)
+    rows_a, rows_b, groups = [], [], []
+    for g, span_mm in enumerate(SPANS_MM):
+        span = max(1, round(span_mm / geometry.pitch_mm))
+        pa, pb = [], []
+        for axis in (0, 1):
+            if span < endpoint_ok.shape[axis]:
+                a_idx, b_idx = _segment_pairs(endpoint_ok, blocked, span, axis)
+                pa.append(a_idx)
+                pb.append(b_idx)
+        if not pa:
+            continue
+        a_idx, b_idx = np.concatenate(pa), np.concatenate(pb)
+        change = flat_log[b_idx] - flat_log[a_idx]
+        achromatic = np.ptp(change, axis=1) <= MAX_CHROMA_CHANGE
+        a_idx, b_idx, change = a_idx[achromatic], b_idx[achromatic], change[achromatic]
+        if len(a_idx) > PAIRS_PER_SPAN:
+            pick = rng.choice(len(a_idx), PAIRS_PER_SPAN, replace=False)
+            a_idx, b_idx, change = a_idx[pick], b_idx[pick], change[pick]
+        rows_a.append((flat_basis[:, b_idx] - flat_basis[:, a_idx]).T)
+        rows_b.append(change.mean(axis=1))
+        groups.append(np.full(len(a_idx), g))
+    log_shading = np.zeros(basis.shape[1:], np.float32)
+    if not rows_a or sum(len(r) for r in rows_b) < 10 * len(basis):
+        return log_shading
+    coef = _huber_irls(
+        np.concatenate(rows_a).astype(np.float64),
+        np.concatenate(rows_b).astype(np.float64),
+        np.concatenate(groups),
+    )
+    log_shading = np.tensordot(coef.astype(np.float32), basis, axes=1)
+    valid = geometry.valid
+    log_shading[valid] -= log_shading[valid].mean()
+    log_shading[~valid] = 0.0
+    return log_shading.astype(np.float32)
+
+
+def _fill_invalid_nearest(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Copy each invalid pixel's value from the nearest valid pixel."""
+    _, (rows, cols) = ndimage.distance_transform_edt(~valid, return_indices=True)
+    return values[rows, cols]
+
+
+def smooth_shading(
+    image: np.ndarray,
+    content_edges: np.ndarray,
+    geometry: SurfaceGeometry,
+    crease_distance: np.ndarray,
+    crease_exclusion_mm: float,
+    illumination_pixels: np.ndarray,
+    crease_orientation: np.ndarray,
+) -> SmoothShading:
+    """Fit the lighting model to ``image`` (H,W,3) on the working grid of ``geometry``:
+    ``content_edges`` (H,W) are the reflectance edges no pair may span, ``crease_distance`` the
+    working-grid distance to the crease ridges, within ``crease_exclusion_mm`` of which no pair may
+    end. The log shading is shifted so that its ``WHITE_PERCENTILE`` is 0."""
+    h, w = content_edges.shape
+    size = geometry.valid.shape[::-1]
+    valid = geometry.valid
+    sigma_px = geometry.sigma_mm / geometry.pitch_mm
+    sharp = sharpen_normals(geometry, crease_distance <= SHARPEN_BAND_SIGMAS * sigma_px)
+    blocked = cv2.resize(content_edges.astype(np.float32), size, interpolation=cv2.INTER_AREA) > 0
+    near = crease_distance <= crease_exclusion_mm / geometry.pitch_mm + 0.5
+    inner = cv2.erode(valid.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    small = cv2.resize(np.asarray(image, np.float32), size, interpolation=cv2.INTER_AREA)
+    log_rgb = np.log(np.maximum(small, LUMINANCE_FLOOR))
+    log_shading = fit_log_shading(log_rgb, sharp, inner & ~near & ~blocked, blocked)
+    if valid.any():
+        log_shading -= np.percentile(log_shading[valid], WHITE_PERCENTILE)
+        log_shading = _fill_invalid_nearest(log_shading, valid)
+    reach = 2 * int(np.ceil(crease_exclusion_mm / geometry.pitch_mm)) + 3
+    kernel = np.ones((reach, reach), np.uint8)
+    local_range = cv2.dilate(log_shading, kernel) - cv2.erode(log_shading, kernel)
+    px_per_working = w / size[0]
+    reach_px = (crease_exclusion_mm / geometry.pitch_mm + 2.0) * px_per_working
+    full = align_steps_to_edges(log_shading, illumination_pixels, crease_orientation, reach_px)
+    step = cv2.resize(local_range, (w, h), interpolation=cv2.INTER_NEAREST)
+    return SmoothShading(full.astype(np.float32), step.astype(np.float32))

@@ -1,0 +1,49 @@
+"""Placing the lighting model's shading steps exactly on the image's illumination edges.
+
+The model's normals come from the smoothed, coarser working grid, so its shading step at a fold
+lies within a few image pixels of the true crease, whereas the image's shading step is sharp and
+its illumination pixels (Canny edges on the crease, paper Sec. 5.1) mark it exactly. Next to an
+illumination pixel each image pixel takes the model value found by moving across the crease to a
+fixed distance on its own side of that edge, so the modelled step falls on the edge.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from scipy import ndimage
+
+
+def align_steps_to_edges(
+    log_shading_working: np.ndarray,
+    edge_pixels: np.ndarray,
+    crease_orientation: np.ndarray,
+    reach_px: float,
+) -> np.ndarray:
+    """Upsample the working-grid log shading to the image grid of ``edge_pixels`` (H,W) bool;
+    within ``reach_px`` of an edge pixel, sample it ``reach_px`` from that edge pixel on the
+    pixel's own side, along the across-crease direction ``crease_orientation`` (H,W) rad."""
+    h, w = edge_pixels.shape
+    scale_x = log_shading_working.shape[1] / w
+    scale_y = log_shading_working.shape[0] / h
+    full = cv2.resize(log_shading_working, (w, h), interpolation=cv2.INTER_LINEAR)
+    if not edge_pixels.any():
+        return full
+    dist, labels = cv2.distanceTransformWithLabels(
+        (~edge_pixels).astype(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL
+    )
+    er, ec = np.nonzero(edge_pixels)
+    pr, pc = np.nonzero(dist <= reach_px)
+    nearest = labels[pr, pc] - 1
+    qr, qc = er[nearest], ec[nearest]
+    theta = crease_orientation[qr, qc]
+    tx, ty = np.cos(theta), np.sin(theta)
+    across = (pc - qc) * tx + (pr - qr) * ty
+    shift = np.where(across >= 0, reach_px, -reach_px) - across
+    sample_c = (pc + shift * tx + 0.5) * scale_x - 0.5
+    sample_r = (pr + shift * ty + 0.5) * scale_y - 0.5
+    values = ndimage.map_coordinates(
+        log_shading_working, [sample_r, sample_c], order=1, mode="nearest"
+    )
+    full[pr, pc] = values
+    return full

@@ -1,0 +1,177 @@
+"""Texture mapping of the still image into the flat (u, v) page (Paper Sec. 4.3, Fig. 5).
+
+The output grid covers the bounding box of the flat mesh at ``dpi``. For an output pixel in
+flat triangle T the paper interpolates the image coordinates of T's corners linearly; here the
+3D point is interpolated linearly instead (T is planar in 3D) and projected with the still
+camera, which is exact under perspective and lens distortion. That map is evaluated on a
+lattice every few output pixels and interpolated bilinearly in between (the map is smooth
+inside the mesh's flat pieces), then the image is resampled with ``cv2.remap``.
+
+Antialiasing: where an output pixel spans more than one source pixel (scale ratio rho > 1),
+the source is prefiltered with a Gaussian of sigma (rho - 1) / 2 source pixels; ratios vary
+over the page, so a few prefiltered levels are resampled and blended per pixel by log ratio.
+Where the output is finer than the source it is a plain bicubic resampling.
+Output pixels whose centre is not inside the flat mesh are white with alpha 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy import ndimage
+
+from processing.camera import Camera
+from processing.depth_image import NodeLattice, rasterize_triangles
+from processing.errors import InputError
+from processing.meshing import SurfaceMesh
+
+MM_PER_INCH = 25.4
+DEFAULT_MAP_STEP_PX = 4
+LEVELS_PER_OCTAVE = 2
+
+
+@dataclass
+class FlatImage:
+    """Restored page: ``rgba`` (h, w, 4) float32; output pixel (c, r) centre lies at
+    uv_mm = ``origin_mm`` + (c, r) * 25.4 / ``dpi``; alpha 0 and RGB white where no surface."""
+
+    rgba: np.ndarray
+    origin_mm: np.ndarray
+    dpi: float
+
+
+def warp_to_flat(
+    image: np.ndarray,
+    mesh: SurfaceMesh,
+    uv_mm: np.ndarray,
+    camera: Camera,
+    dpi: float,
+    map_step_px: int = DEFAULT_MAP_STEP_PX,
+) -> FlatImage:
+    """The still image resampled on the flat page at ``dpi`` (Paper Sec. 4.3)."""
+    uv = np.asarray(uv_mm, dtype=np.float64)
+    if uv.shape != (len(mesh.vertices), 2) or not np.isfinite(uv).all():
+        raise InputError("flat map", "uv_mm must be finite, one (u, v) per mesh vertex")
+    if not dpi > 0:
+        raise InputError("flat map", f"dpi must be positive, got {dpi}")
+    if len(mesh.faces) == 0:
+        raise InputError("mesh", "the mesh has no triangles")
+    pitch = MM_PER_INCH / dpi
+    low, high = uv.min(axis=0), uv.max(axis=0)
+    width, height = (int(n) for n in np.maximum(np.ceil((high - low) / pitch), 1))
+    origin = low + 0.5 * pitch
+    corners = (uv - origin) / pitch  # output pixel coordinates of the vertices
+    lattice = NodeLattice(int(map_step_px), width, height)
+    source = _source_at_nodes(mesh, corners, camera, lattice)
+    map_x, map_y = lattice.upsample(source[..., 0]), lattice.upsample(source[..., 1])
+    ratio = lattice.upsample(_scale_ratio(source, lattice.step))
+    covered = _inside_boundary(corners, mesh.faces, width, height)
+    rgba = _resample(np.asarray(image, dtype=np.float32), map_x, map_y, ratio)
+    rgba[~covered] = (1.0, 1.0, 1.0, 0.0)
+    return FlatImage(rgba=rgba, origin_mm=origin, dpi=float(dpi))
+
+
+def _source_at_nodes(
+    mesh: SurfaceMesh, corners: np.ndarray, camera: Camera, lattice: NodeLattice
+) -> np.ndarray:
+    """Source pixel (x, y) at every lattice node (ny, nx, 2): the 3D point interpolated in the
+    node's flat triangle, projected. Nodes off the mesh use the affine extension of the
+    triangle of their nearest on-mesh node, so that output pixels near the outline
+    interpolate between consistent values."""
+    node_pix = lattice.node_pixels()
+    ny, nx = lattice.shape
+    s = lattice.step
+    # node (j, i) sits at output pixel ((i - 0.5) s - 0.5, ...), so node = (pixel + 0.5) / s + 0.5
+    in_nodes = (corners + 0.5) / s + 0.5
+    index, tri, _ = rasterize_triangles(in_nodes, mesh.faces, nx, ny)
+    node_tri = np.full(ny * nx, -1, dtype=np.int64)
+    node_tri[index] = tri
+    missing = node_tri.reshape(ny, nx) < 0
+    if missing.all():
+        raise InputError("mesh", "the flat mesh covers no output pixel")
+    _, (nj, ni) = ndimage.distance_transform_edt(missing, return_indices=True)
+    node_tri = node_tri.reshape(ny, nx)[nj, ni].ravel()
+    p = node_pix.reshape(-1, 2)
+    faces = mesh.faces[node_tri]
+    bary = _barycentric(p, corners[faces])
+    points = np.einsum("nk,nkc->nc", bary, mesh.vertices[faces])
+    return camera.project(points).reshape(ny, nx, 2)
+
+
+def _barycentric(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates (n, 3) of points p (n, 2) in triangles (n, 3, 2), any sign."""
+    e1 = tri[:, 1] - tri[:, 0]
+    e2 = tri[:, 2] - tri[:, 0]
+    d = p - tri[:, 0]
+    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    l1 = (d[:, 0] * e2[:, 1] - d[:, 1] * e2[:, 0]) / det
+    l2 = (e1[:, 0] * d[:, 1] - e1[:, 1] * d[:, 0]) / det
+    return np.column_stack([1.0 - l1 - l2, l1, l2])
+
+
+def _inside_boundary(corners: np.ndarray, faces: np.ndarray, width: int, height: int) -> np.ndarray:
+    """(h, w) bool: output pixel centres inside the flat mesh, by even-odd crossings of the
+    mesh's boundary edges with every pixel row (exact, holes included)."""
+    directed = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    key = directed.min(axis=1) * (int(faces.max()) + 1) + directed.max(axis=1)
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    boundary = directed[counts[inverse] == 1]
+    a, b = corners[boundary[:, 0]], corners[boundary[:, 1]]
+    y_low = np.minimum(a[:, 1], b[:, 1])
+    y_high = np.maximum(a[:, 1], b[:, 1])
+    first = np.maximum(np.ceil(y_low), 0).astype(np.int64)
+    last = np.minimum(np.ceil(y_high) - 1, height - 1).astype(np.int64)  # rows y in [low, high)
+    rows = np.maximum(last - first + 1, 0)
+    edge = np.repeat(np.arange(len(boundary)), rows)
+    y = first[edge] + np.arange(len(edge)) - np.repeat(np.cumsum(rows) - rows, rows)
+    t = (y - a[edge, 1]) / (b[edge, 1] - a[edge, 1])
+    x = a[edge, 0] + t * (b[edge, 0] - a[edge, 0])
+    order = np.lexsort((x, y))
+    y, x = y[order], x[order]
+    start = np.clip(np.ceil(x[0::2]), 0, width).astype(np.int64)
+    stop = np.clip(np.floor(x[1::2]) + 1, 0, width).astype(np.int64)
+    runs = np.zeros((height, width + 1), dtype=np.int16)
+    np.add.at(runs, (y[0::2], start), 1)
+    np.add.at(runs, (y[1::2], stop), -1)
+    return np.cumsum(runs, axis=1, dtype=np.int16)[:, :width] > 0
+
+
+def _resample(
+    image: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, ratio: np.ndarray
+) -> np.ndarray:
+    """RGBA (h, w, 4) float32 of the image at the source map, prefiltered where the output
+    samples the source more coarsely than one source pixel per output pixel (``ratio``)."""
+    source = np.dstack([image, np.ones(image.shape[:2], dtype=np.float32)])
+    level = LEVELS_PER_OCTAVE * np.log2(np.maximum(ratio, 1.0))
+    top = int(np.ceil(level.max()))
+    if top == 0:
+        out = _remap(source, map_x, map_y)
+    else:
+        out = np.zeros((*map_x.shape, 4), dtype=np.float32)
+        for k in range(top + 1):
+            weight = np.clip(1.0 - np.abs(level - k), 0.0, 1.0)
+            if not weight.any():
+                continue
+            rho = 2.0 ** (k / LEVELS_PER_OCTAVE)
+            sigma = 0.5 * (rho - 1.0)
+            blurred = cv2.GaussianBlur(source, (0, 0), sigma) if sigma > 0 else source
+            out += weight[..., None] * _remap(blurred, map_x, map_y)
+    np.clip(out, 0.0, 1.0, out=out)
+    return out
+
+
+def _remap(source: np.ndarray, map_x: np.ndarray, map_y: np.ndarray) -> np.ndarray:
+    return cv2.remap(source, map_x, map_y, cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)
+
+
+def _scale_ratio(source: np.ndarray, step: int) -> np.ndarray:
+    """Source pixels per output pixel along the most compressed direction (the largest singular
+    value of the map's Jacobian) at every lattice node (ny, nx)."""
+    gy, gx = np.gradient(source, axis=(0, 1))
+    a, c = gx[..., 0] / step, gx[..., 1] / step  # d source_x / d x, d source_y / d x
+    b, d = gy[..., 0] / step, gy[..., 1] / step  # d source_x / d y, d source_y / d y
+    frob = a * a + b * b + c * c + d * d
+    det = a * d - b * c
+    return np.sqrt(0.5 * (frob + np.sqrt(np.maximum(frob * frob - 4.0 * det * det, 0.0))))
