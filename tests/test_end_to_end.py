@@ -1,0 +1,100 @@
+"""From a simulated bundle through `station process` to restored.tif, against ground truth."""
+
+import json
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+import tifffile
+
+from bench.scene_bundles import BenchBundle, read_rgb, tiff_dpi
+from sim.bundle import write_bundle
+from sim.evaluation import (
+    MM_PER_INCH,
+    corner_accuracy,
+    find_checkerboard_corners,
+    gain_fitted,
+    page_rotation_in_image,
+    psnr,
+)
+from sim.scenes import make_scene
+from station.cli import main
+
+SMALL = (768, 512)
+
+
+def _bundle(tmp_path_factory, scene):
+    folder = tmp_path_factory.mktemp(scene)
+    path = write_bundle(scene, folder / "bundle", still_size=SMALL)
+    return BenchBundle(path, json.loads((path / "ground_truth" / "truth.json").read_text()))
+
+
+@pytest.fixture(scope="module")
+def checker_folds(tmp_path_factory):
+    return _bundle(tmp_path_factory, "checker-folds")
+
+
+@pytest.fixture(scope="module")
+def map_folds(tmp_path_factory):
+    return _bundle(tmp_path_factory, "map-folds")
+
+
+def test_flattened_checkerboard_is_accurate_true_to_scale_and_upright(checker_folds, tmp_path):
+    out = tmp_path / "out"
+    assert main(["process", str(checker_folds.path), "-o", str(out), "--no-shading"]) == 0
+    restored = out / "restored.tif"
+    dpi = tiff_dpi(restored)
+    assert dpi == pytest.approx(400.0)
+    image = tifffile.imread(restored)
+    assert image.shape[2] == 4 and image.dtype == np.uint8
+    assert (image[image[:, :, 3] == 0][:, :3] == 255).all()  # no surface: white, alpha 0
+    gray = cv2.cvtColor(image[:, :, :3], cv2.COLOR_RGB2GRAY)
+    checker = checker_folds.truth["checkerboard"]
+    corners = find_checkerboard_corners(gray, tuple(checker["inner_corners"]),
+                                        checker["square_mm"] * dpi / MM_PER_INCH)
+    assert corners is not None
+    true_mm = np.asarray(checker["corners_mm"])
+    upright = page_rotation_in_image(make_scene("checker-folds", SMALL))
+    acc = corner_accuracy(corners, dpi, true_mm, true_mm * dpi / MM_PER_INCH, upright)
+    native = checker_folds.native_mm_per_px * dpi / MM_PER_INCH
+    assert acc.mean_px / native < 0.25
+    assert acc.scale_error < 0.005
+    assert acc.orientation_error_deg < 0.5
+
+
+def test_shading_correction_gains_psnr_on_a_folded_map(map_folds, tmp_path):
+    out = tmp_path / "out"
+    assert main(["process", str(map_folds.path), "-o", str(out), "--no-flatten",
+                 "--save-intermediates"]) == 0
+    control, mask = map_folds.control, map_folds.mask
+    before = read_rgb(map_folds.path / "still.png")
+    after = read_rgb(out / "restored.tif")
+    assert after.shape == before.shape
+    outside = cv2.dilate(mask.astype(np.uint8), np.ones((7, 7), np.uint8)) == 0  # off the page
+    np.testing.assert_allclose(after[outside], before[outside], atol=1 / 255)
+    gain = (psnr(gain_fitted(after, control, mask), control, mask)
+            - psnr(gain_fitted(before, control, mask), control, mask))
+    assert gain > 3.0
+    edges = cv2.imread(str(out / "intermediates" / "illumination_edges.png"), 0)
+    assert edges is not None and (edges > 0).any()
+
+
+def test_bad_input_is_one_line_and_leaves_no_output(checker_folds, tmp_path, capsys):
+    broken = tmp_path / "broken"
+    subprocess.run(["cp", "-r", str(checker_folds.path), str(broken)], check=True)
+    (broken / "scan.json").write_text('{"format": "scanstation-scan/0"}')
+    out = tmp_path / "out"
+    assert main(["process", str(broken), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "scan.json" in err and "format" in err
+    assert not out.exists()
+
+
+def test_installed_entry_point_reports_errors_without_traceback(tmp_path):
+    missing = tmp_path / "nothing-here"
+    result = subprocess.run([sys.executable, "-m", "station.cli", "process", str(missing),
+                             "-o", str(tmp_path / "out")], capture_output=True, text=True)
+    assert result.returncode == 2
+    assert result.stderr.strip() == f"station: {missing}: not a directory"
