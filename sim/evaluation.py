@@ -11,6 +11,7 @@ from sim.scene import Scene
 
 MM_PER_INCH = 25.4
 DETECT_SQUARE_PX = 48.0
+REFINE_BLUR_PX = 2.0  # cornerSubPix snaps towards pixel positions on sharply antialiased edges
 
 
 @dataclass(frozen=True)
@@ -36,7 +37,7 @@ def find_checkerboard_corners(
     """Inner corners (rows*cols, 2) ordered row by row from the top-left, or None if not found.
 
     Found on a copy scaled to about DETECT_SQUARE_PX per square (the detectors fail on very large
-    squares), then refined at full resolution with cv2.cornerSubPix.
+    squares), then refined at full resolution with cv2.cornerSubPix on a slightly blurred copy.
     """
     scale = min(1.0, DETECT_SQUARE_PX / square_px)
     small = cv2.resize(gray, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
@@ -52,7 +53,8 @@ def find_checkerboard_corners(
     half = max(3, int(square_px / 4))
     criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 100, 1e-4)
     start = corners.astype(np.float32).reshape(-1, 1, 2)
-    refined = cv2.cornerSubPix(np.ascontiguousarray(gray), start, (half, half), (-1, -1), criteria)
+    smooth = cv2.GaussianBlur(np.ascontiguousarray(gray), (0, 0), REFINE_BLUR_PX)
+    refined = cv2.cornerSubPix(smooth, start, (half, half), (-1, -1), criteria)
     cols, rows = pattern
     grid = refined.reshape(rows, cols, 2)
     if grid[0, 0, 1] > grid[-1, 0, 1]:

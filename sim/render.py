@@ -9,11 +9,12 @@ precision. Newton uses the tangents of the smooth piece containing the current i
 so it steps across the creases of folded sheets and converges exactly on the correct facet.
 
 Each pixel averages ``supersample`` x ``supersample`` subsamples (box filter), each taking the
-content and the page coverage filtered over its own footprint, which antialiases content and
-page edges. Subsample coordinates come from the first-order expansion of the exact per-pixel
-map. Pixels crossed by a crease instead average CREASE_SUPERSAMPLE^2 subsamples, each solved
-exactly and shaded with its own facet's normal, so shading steps at folds are antialiased too.
-Elsewhere the shading, being smooth, is taken at the pixel centre.
+content filtered over its own footprint, and is weighted by the fraction of its footprint on
+the page, which antialiases content and page edges. Subsample coordinates come from the
+first-order expansion of the exact per-pixel map. Pixels crossed by a crease instead average
+CREASE_SUPERSAMPLE^2 subsamples, each solved exactly and shaded with its own facet's normal, so
+shading steps at folds are antialiased too. Elsewhere the shading, being smooth, is taken at
+the pixel centre.
 """
 
 from __future__ import annotations
@@ -215,32 +216,23 @@ def _subsample_offsets(supersample: int) -> np.ndarray:
 
 def _page_coverage(sheet: Sheet, u: np.ndarray, v: np.ndarray,
                    footprint: np.ndarray) -> np.ndarray:
-    """Fraction of each square sample footprint (side ``footprint`` mm) lying on the page
-    (0 for NaN coordinates)."""
+    """Fraction of each square footprint (side ``footprint`` mm, centred on (u, v)) lying on the
+    page (0 for NaN coordinates)."""
     half = 0.5 * np.maximum(footprint, 1e-9)
     cover_u = (np.clip(u + half, 0.0, sheet.width) - np.clip(u - half, 0.0, sheet.width))
     cover_v = (np.clip(v + half, 0.0, sheet.height) - np.clip(v - half, 0.0, sheet.height))
-    return np.nan_to_num(cover_u * cover_v / (4.0 * half * half), nan=0.0)
-
-
-@dataclass(frozen=True)
-class _Samples:
-    """Box-filtered sums over a pixel's subsamples: albedo, albedo * shading, page coverage."""
-
-    albedo: np.ndarray  # (n, 3)
-    lit: np.ndarray  # (n, 3)
-    coverage: np.ndarray  # (n,)
+    return np.nan_to_num(cover_u * cover_v / (4.0 * half * half), nan=0.0).astype(np.float32)
 
 
 def _filter_samples(scene: Scene, u: np.ndarray, v: np.ndarray, footprint: np.ndarray,
-                    shading: np.ndarray) -> _Samples:
-    """Average subsamples (S, n) with footprints (1 or S, n) and shading (1 or S, n)."""
-    cover = _page_coverage(scene.sheet, u, v, footprint).astype(np.float32)
-    on_page = cover > 0.0
-    albedo = scene.content.albedo(np.where(on_page, u, 0.0), np.where(on_page, v, 0.0),
-                                  footprint) * cover[..., None]
-    lit = albedo * shading[..., None].astype(np.float32)
-    return _Samples(albedo.mean(axis=0), lit.mean(axis=0), cover.mean(axis=0))
+                    shading: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+    """Mean albedo (n, 3) of subsamples (S, n) with footprints (1 or S, n), and the mean of
+    albedo * shading (S, n) if shading is given. Off-page subsamples take the content's
+    extension (its margin)."""
+    finite = np.isfinite(u)
+    albedo = scene.content.albedo(np.where(finite, u, 0.0), np.where(finite, v, 0.0), footprint)
+    lit = None if shading is None else (albedo * shading[..., None].astype(np.float32)).mean(0)
+    return albedo.mean(axis=0), lit
 
 
 def _render_rows(scene: Scene, camera: Camera, lattice: _Lattice, rows: slice,
@@ -259,17 +251,16 @@ def _render_rows(scene: Scene, camera: Camera, lattice: _Lattice, rows: slice,
     uv = uv.reshape(*shape, 2)
     solved = np.isfinite(uv[..., 0])
     centre = sheet.evaluate(np.where(solved, uv[..., 0], 0.0), np.where(solved, uv[..., 1], 0.0))
-    piece = np.where(solved, centre.piece, -1)
     near_crease = np.zeros(shape, dtype=bool)
     for axis in (0, 1):
-        step = np.diff(piece, axis=axis) != 0
         lead = [slice(None)] * 2
         lead[axis] = slice(1, None)
         trail = [slice(None)] * 2
         trail[axis] = slice(None, -1)
-        near_crease[tuple(lead)] |= step
-        near_crease[tuple(trail)] |= step
-    near_crease &= solved
+        lead, trail = tuple(lead), tuple(trail)
+        step = (centre.piece[lead] != centre.piece[trail]) & solved[lead] & solved[trail]
+        near_crease[lead] |= step
+        near_crease[trail] |= step
 
     # From here on only the requested rows (the halo served the differences and crease test).
     keep = slice(rows.start - top, rows.stop - top)
@@ -290,10 +281,9 @@ def _render_rows(scene: Scene, camera: Camera, lattice: _Lattice, rows: slice,
         return np.where(solved_c[where], su, np.nan), np.where(solved_c[where], sv, np.nan)
 
     sub_u, sub_v = taylor(_subsample_offsets(supersample), slice(None))
-    samples = _filter_samples(scene, sub_u, sub_v, pixel_mm[None] / supersample,
-                              np.ones((1, len(uv_c))))
-    albedo, coverage = samples.albedo, samples.coverage
+    albedo, _ = _filter_samples(scene, sub_u, sub_v, pixel_mm[None] / supersample)
     lit = albedo * shade_c[:, None].astype(np.float32)
+    coverage = _page_coverage(sheet, uv_c[:, 0], uv_c[:, 1], pixel_mm)
 
     crease = np.flatnonzero(near_crease[keep].ravel())
     if crease.size:
@@ -309,11 +299,11 @@ def _render_rows(scene: Scene, camera: Camera, lattice: _Lattice, rows: slice,
         sample = sheet.evaluate(fu, fv)
         fine_shading = scene.lighting.shading(np.moveaxis(sample.X, 0, -1),
                                               np.moveaxis(sample.normal, 0, -1))
-        refined = _filter_samples(scene, fu, fv, pixel_mm[None, crease] / CREASE_SUPERSAMPLE,
-                                  fine_shading)
-        albedo[crease], lit[crease], coverage[crease] = (refined.albedo, refined.lit,
-                                                         refined.coverage)
+        albedo[crease], lit[crease] = _filter_samples(
+            scene, fu, fv, pixel_mm[None, crease] / CREASE_SUPERSAMPLE, fine_shading)
 
+    albedo *= coverage[:, None]
+    lit *= coverage[:, None]
     table = (1.0 - coverage)[:, None] * np.asarray(scene.background, dtype=np.float32)
     width = camera.width
     on_page = solved_c & sheet.contains(uv_c[:, 0], uv_c[:, 1])

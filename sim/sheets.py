@@ -198,11 +198,12 @@ class ConeSheet(Sheet):
     """Page partly rolled onto a cone lying on the table (a fan-shaped curl).
 
     The cone's apex lies in the page plane at ``apex`` (u, v), outside the page; it touches the
-    table along the generator leaving the apex at ``generator_deg`` (from the u axis towards v).
-    Page points on the left of that generator (seen from the apex, in reading orientation) stay
-    flat; the others are wrapped onto the cone of half-angle ``half_angle_deg`` by the cone's
-    development (in-plane angle psi from the generator maps to azimuth psi / sin(half angle)).
-    The local radius of curvature grows linearly with the distance from the apex.
+    table along the generator g leaving the apex at ``generator_deg`` (from the u axis towards
+    v). Page points on one side of g stay flat; those on the side of n = (g_v, -g_u) (the +u side
+    for a generator running down the page) are wrapped onto the cone of half-angle
+    ``half_angle_deg`` by the cone's development: the in-plane angle psi from g maps to the
+    azimuth psi / sin(half angle) about the cone's axis. Flat and cone parts join tangentially;
+    the local radius of curvature grows linearly with the distance from the apex.
     """
 
     width: float = PAGE_WIDTH_MM
@@ -232,7 +233,7 @@ class ConeSheet(Sheet):
         phi = np.where(wrapped, psi / sb, 0.0)
         cphi, sphi = np.cos(phi), np.sin(phi)
         cpsi, spsi = np.cos(psi), np.sin(psi)
-        # Unit generator direction (coefficients on e_g, e_n, e_z) and d/dpsi of it.
+        # Unit direction from the apex (coefficients on g, n and up) and its psi derivative.
         dir_g = np.where(wrapped, 1.0 - sb * sb * (1.0 - cphi), cpsi)
         dir_n = np.where(wrapped, sb * sphi, spsi)
         dir_z = np.where(wrapped, sb * cb * (1.0 - cphi), 0.0)
@@ -246,7 +247,7 @@ class ConeSheet(Sheet):
         pa, pb, ph = frame(rho * dir_g, rho * dir_n, rho * dir_z)
         shape = u.shape
         p = _stack(self.apex[0] + pa, self.apex[1] + pb, ph, shape)
-        # P_rho = dir, P_psi = rho * ddir.
+        # P_rho = direction, P_psi = rho * d(direction)/dpsi; chain rule to (u, v).
         ra, rb, rz = frame(dir_g, dir_n, dir_z)
         sa, sbb, sz = frame(rho * ddir_g, rho * ddir_n, rho * ddir_z)
         pu = _stack(ra * rho_u + sa * psi_u, rb * rho_u + sbb * psi_u, rz * rho_u + sz * psi_u,
