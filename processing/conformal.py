@@ -18,7 +18,6 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
-from scipy.spatial import ConvexHull
 
 from processing.errors import InputError
 from processing.sparse_solve import SparseCholesky
@@ -115,27 +114,41 @@ def lscm(
 
 def diameter_pins(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Paper Sec. 4.4: the two vertices farthest apart (the mesh diameter), pinned to
-    (0, 0) and (1, 1). The farthest pair lies on the convex hull, searched exhaustively."""
+    (0, 0) and (1, 1).
+
+    Exact: two farthest-point sweeps give a pair at distance d0 and its midpoint c; a
+    longer pair (p, q) has d0 < |p - q| <= |p - c| + R with R the largest distance to c, so
+    only points at least d0 - R from c can belong to it. Those are compared exhaustively.
+    """
     used = np.unique(np.asarray(faces).ravel())
     points = np.asarray(vertices, dtype=np.float64)[used]
-    candidates = ConvexHull(points, qhull_options="QJ").vertices
-    hull = points[candidates]
-    best, pair = -1.0, (0, 1)
-    for start in range(0, len(hull), 512):
-        block = hull[start : start + 512]
-        dist = np.sum((block[:, None, :] - hull[None, :, :]) ** 2, axis=2)
+    first = int(np.argmax(np.linalg.norm(points - points[0], axis=1)))
+    second = int(np.argmax(np.linalg.norm(points - points[first], axis=1)))
+    bound = float(np.linalg.norm(points[second] - points[first]))
+    radius = np.linalg.norm(points - 0.5 * (points[first] + points[second]), axis=1)
+    candidates = np.flatnonzero(radius >= bound - radius.max())
+    best, pair = bound, (first, second)
+    for start in range(0, len(candidates), 512):
+        block = points[candidates[start : start + 512]]
+        dist = np.linalg.norm(block[:, None, :] - points[candidates][None, :, :], axis=2)
         i, j = np.unravel_index(np.argmax(dist), dist.shape)
         if dist[i, j] > best:
-            best, pair = float(dist[i, j]), (start + i, j)
-    ends = np.sort(used[candidates[list(pair)]])
+            best, pair = float(dist[i, j]), (candidates[start + i], candidates[j])
+    ends = np.sort(used[list(pair)])
     return ends, np.array([[0.0, 0.0], [1.0, 1.0]])
 
 
 def boundary_vertices(faces: np.ndarray) -> np.ndarray:
     """Vertices on edges used by exactly one triangle."""
     edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), 1)
-    unique, counts = np.unique(edges, axis=0, return_counts=True)
-    return np.unique(unique[counts == 1])
+    count = int(faces.max()) + 1
+    keys = np.sort(edges[:, 0] * count + edges[:, 1])
+    repeated = np.zeros(len(keys), dtype=bool)
+    same = keys[1:] == keys[:-1]
+    repeated[1:] |= same
+    repeated[:-1] |= same
+    single = keys[~repeated]
+    return np.unique(np.concatenate([single // count, single % count]))
 
 
 def bottom_corner_pins(pixels: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -157,11 +157,6 @@ class SparseCholesky:
             if stop > start
         ]
 
-    @property
-    def nnz(self) -> int:
-        """Entries of the Cholesky factor."""
-        return int(sum(lo.shape[0] * (lo.shape[0] + 1) // 2 + lu.size for lo, lu in self._factors))
-
     def _factorise(self, permuted: sp.csr_matrix) -> None:
         indptr, indices, data = permuted.indptr, permuted.indices, permuted.data
         local_of = np.empty(permuted.shape[0], dtype=np.int64)

@@ -102,9 +102,11 @@ def test_energy_not_above_libigl():
     assert ours <= theirs * (1 + 1e-9)
 
 
-def test_diameter_pins_are_the_farthest_pair():
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000), st.floats(0.0, 200.0))
+def test_diameter_pins_are_the_farthest_pair(seed, scatter):
     vertices, faces = sheet_mesh(12)
-    vertices = vertices * np.array([1.0, 1.3, 1.0])
+    vertices = vertices + np.random.default_rng(seed).normal(0.0, scatter, vertices.shape)
     pins, target = diameter_pins(vertices, faces)
     dist = np.linalg.norm(vertices[:, None] - vertices[None], axis=2)
     assert dist[pins[0], pins[1]] == pytest.approx(dist.max())
