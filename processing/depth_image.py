@@ -19,8 +19,8 @@ bilinearly, which is exact for planes. Two refinements keep folds sharp:
   surface is the envelope of the corner planes rather than their blend, so a crease is the
   exact intersection of the two sides' planes instead of being rounded off.
 
-The surface mask is where the smoothed point density exceeds half its typical value, which
-puts the outline at the edge of the region the points sample and removes isolated points.
+The surface mask is the region the (inlier) points sample: a morphological closing that
+bridges the gaps between neighbouring points and ends half a spacing beyond the outermost ones.
 
 With faces (a meshed cloud) the given triangles are rasterised and the inverse depth is
 interpolated linearly in (a, b), which is perspective-correct; the nearest surface wins.
@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy import ndimage, sparse
 from scipy.spatial import cKDTree
 
 from processing.camera import Camera
@@ -46,7 +47,7 @@ MIN_NOISE_MM = 0.002
 FOLD_RMS_FACTOR = 1.5
 MIN_POINTS = 4.0
 OUTLIER_SPACINGS = 2.0
-MIN_SIDE_SHARE = 0.1
+MIN_SIDE_SHARE = 0.05
 FOLD_NEIGHBOURS = 48
 HALF_PLANE_DIRECTIONS = 8
 TWO_PLANE_ITERATIONS = 3
@@ -81,12 +82,12 @@ def build_depth_image(
     if not np.isfinite(pts).all():
         raise InputError("cloud", "points contain non-finite coordinates")
     cam = camera.to_camera(pts)
+    lattice = NodeLattice(int(lattice_px), camera.width, camera.height)
     if faces is not None:
-        return _rasterised_faces(pts, cam, np.asarray(faces), camera)
+        return _rasterised_faces(pts, cam, np.asarray(faces), camera, lattice)
     front = cam[:, 2] > 0
     if front.sum() < 3:
         raise InputError("cloud", f"only {int(front.sum())} points lie in front of the camera")
-    lattice = NodeLattice(int(lattice_px), camera.width, camera.height)
     return _fitted_surface(pts[front], cam[front], camera, lattice, kernel_spacings, crease_deg)
 
 
@@ -134,34 +135,24 @@ class NodeLattice:
         off = (s + 1) // 2
         return i * s - off, j * s - off
 
-    def splat(self, pixels: np.ndarray, values: np.ndarray) -> np.ndarray:
-        """Bilinear accumulation of per-point values (n, c) at pixels (n, 2) onto the nodes,
-        (ny, nx, c) float64."""
+    def bilinear_weights(self, pixels: np.ndarray) -> sparse.csr_matrix:
+        """Sparse (nodes, points) matrix of the bilinear weights of pixels (n, 2) at the nodes:
+        ``W @ values`` splats per-point values onto the nodes, ``W.T @ field`` interpolates a
+        node field at the points."""
         ny, nx = self.shape
         g = self.to_nodes(pixels)
         i0 = np.clip(np.floor(g).astype(np.int64), 0, np.array([nx - 2, ny - 2]))
         f = np.clip(g - i0, 0.0, 1.0)
-        out = np.zeros((ny * nx, values.shape[1]))
+        rows, weights = [], []
         for dj in (0, 1):
             for di in (0, 1):
-                weight = (f[:, 0] if di else 1.0 - f[:, 0]) * (f[:, 1] if dj else 1.0 - f[:, 1])
-                node = (i0[:, 1] + dj) * nx + i0[:, 0] + di
-                for c in range(values.shape[1]):
-                    out[:, c] += np.bincount(node, weight * values[:, c], minlength=ny * nx)
-        return out.reshape(ny, nx, values.shape[1])
-
-    def sample(self, field: np.ndarray, pixels: np.ndarray) -> np.ndarray:
-        """Bilinear interpolation of a node field (ny, nx, c) at pixels (n, 2), (n, c)."""
-        ny, nx = self.shape
-        g = self.to_nodes(pixels)
-        i0 = np.clip(np.floor(g).astype(np.int64), 0, np.array([nx - 2, ny - 2]))
-        f = np.clip(g - i0, 0.0, 1.0)
-        out = np.zeros((len(pixels), field.shape[2]))
-        for dj in (0, 1):
-            for di in (0, 1):
-                weight = (f[:, 0] if di else 1.0 - f[:, 0]) * (f[:, 1] if dj else 1.0 - f[:, 1])
-                out += weight[:, None] * field[i0[:, 1] + dj, i0[:, 0] + di]
-        return out
+                rows.append((i0[:, 1] + dj) * nx + i0[:, 0] + di)
+                weights.append((f[:, 0] if di else 1.0 - f[:, 0])
+                               * (f[:, 1] if dj else 1.0 - f[:, 1]))
+        cols = np.tile(np.arange(len(pixels)), 4)
+        return sparse.csr_matrix(
+            (np.concatenate(weights), (np.concatenate(rows), cols)), shape=(ny * nx, len(pixels))
+        )
 
 
 def _normalised_coordinates(camera: Camera, pixels: np.ndarray) -> np.ndarray:
@@ -199,22 +190,24 @@ class _Frame:
 @dataclass(frozen=True)
 class _NodeFit:
     """Gaussian-weighted plane fits at the lattice nodes: ``planes`` (ny, nx, 3) as (c, gx, gy)
-    in the frame (NaN where too few points), the weighted point density ``density`` (points per
-    node cell) and the weighted residual ``rms`` (mm)."""
+    in the frame (NaN where too few points) and the weighted residual ``rms`` (mm)."""
 
     planes: np.ndarray
-    density: np.ndarray
     rms: np.ndarray
 
 
 def _moment_fit(
-    lattice: NodeLattice, pix: np.ndarray, xyh: np.ndarray, weight: np.ndarray, sigma: float
+    lattice: NodeLattice,
+    to_nodes: sparse.csr_matrix,
+    xyh: np.ndarray,
+    weight: np.ndarray,
+    sigma: float,
 ) -> _NodeFit:
     """Weighted least-squares planes h = c + gx x + gy y at every node from the points' moments
     splatted onto the lattice and blurred by a Gaussian of ``sigma`` nodes."""
     x, y, h = xyh[:, 0], xyh[:, 1], xyh[:, 2]
     values = np.column_stack([np.ones_like(x), x, y, h, x * x, x * y, y * y, x * h, y * h, h * h])
-    moments = lattice.splat(pix, values * weight[:, None])
+    moments = (to_nodes @ (values * weight[:, None])).reshape(*lattice.shape, values.shape[1])
     moments = cv2.GaussianBlur(moments, (0, 0), sigma, borderType=cv2.BORDER_CONSTANT)
     s0 = moments[..., 0]
     enough = s0 * (4.0 * np.pi * sigma * sigma) >= MIN_POINTS
@@ -227,10 +220,10 @@ def _moment_fit(
         gx = (cyy * cxh - cxy * cyh) / det
         gy = (cxx * cyh - cxy * cxh) / det
         rms = np.sqrt(np.maximum(chh - gx * cxh - gy * cyh, 0.0))
-    ok = enough & (det > 1e-12 * (cxx + cyy) ** 2) & np.isfinite(gx) & np.isfinite(gy)
-    planes = np.stack([mh - gx * mx - gy * my, gx, gy], axis=-1)
+        planes = np.stack([mh - gx * mx - gy * my, gx, gy], axis=-1)
+    ok = enough & (det > 1e-12 * (cxx + cyy) ** 2) & np.isfinite(planes).all(axis=-1)
     planes[~ok] = np.nan
-    return _NodeFit(planes, s0, np.where(ok, rms, np.nan))
+    return _NodeFit(planes, np.where(ok, rms, np.nan))
 
 
 def _plane_values(planes: np.ndarray, xyh: np.ndarray) -> np.ndarray:
@@ -258,17 +251,20 @@ def _fitted_surface(
     frame = _Frame(float(np.median(ab[:, 0])), float(np.median(ab[:, 1])),
                    float(np.median(cam[:, 2])))
     xyh = frame.coordinates(ab, w)
-    counts = cv2.GaussianBlur(lattice.splat(pix, np.ones((len(pix), 1)))[..., 0], (0, 0), 1.0)
+    to_nodes = lattice.bilinear_weights(pix)
+    counts = cv2.GaussianBlur(np.asarray(to_nodes.sum(axis=1)).reshape(lattice.shape), (0, 0), 1.0)
     spacing_nodes = 1.0 / np.sqrt(_typical(counts))
+    spacing_px = spacing_nodes * lattice.step
+    spacing_mm = spacing_px * frame.z0 / camera.K[0, 0]
     sigma = kernel_spacings * spacing_nodes
-    first = _moment_fit(lattice, pix, xyh, np.ones(len(pix)), sigma)
-    residual = xyh[:, 2] - _plane_values(lattice.sample(first.planes, pix), xyh)
+    first = _moment_fit(lattice, to_nodes, xyh, np.ones(len(pix)), sigma)
+    at_points = to_nodes.T @ np.nan_to_num(first.planes.reshape(-1, 3), nan=np.inf)
+    residual = xyh[:, 2] - _plane_values(at_points, xyh)
     finite = np.isfinite(residual)
     noise = max(MAD_TO_SIGMA * float(np.median(np.abs(residual[finite]))), MIN_NOISE_MM)
-    spacing_mm = spacing_nodes * lattice.step * frame.z0 / camera.K[0, 0]
     outlier_scale = max(TUKEY_C * noise, OUTLIER_SPACINGS * spacing_mm)
     weight = np.where(finite, _tukey(np.where(finite, residual, 0.0), outlier_scale), 0.0)
-    fit = _moment_fit(lattice, pix, xyh, weight, sigma)
+    fit = _moment_fit(lattice, to_nodes, xyh, weight, sigma)
     planes = fit.planes
     node_noise = max(float(np.nanmedian(fit.rms)), MIN_NOISE_MM)
     fold = fit.rms > FOLD_RMS_FACTOR * node_noise
@@ -282,15 +278,38 @@ def _fitted_surface(
         )
         planes[j[is_fold], i[is_fold]] = sided[is_fold]
         fold[j[~is_fold], i[~is_fold]] = False
-    inverse = frame.inverse_depth_planes(planes)
+    inverse = frame.inverse_depth_planes(_extend_to_sparse_nodes(planes))
     a, b = lattice.upsample(node_ab[..., 0]), lattice.upsample(node_ab[..., 1])
     w_img = lattice.upsample(inverse[..., 0])
     w_img += lattice.upsample(inverse[..., 1]) * a
     w_img += lattice.upsample(inverse[..., 2]) * b
-    mask = lattice.upsample(fit.density) > 0.5 * _typical(fit.density)
+    mask = _outline(pix[weight > 0], spacing_px, camera.width, camera.height)
     mask &= np.isfinite(w_img)
     _envelope_at_folds(w_img, a, b, mask, lattice, inverse, node_ab, fold, crease_deg)
     return _depth_from_inverse_depth(w_img, a, b, mask, camera)
+
+
+def _extend_to_sparse_nodes(planes: np.ndarray) -> np.ndarray:
+    """Nodes with too few points for a fit (NaN, e.g. just outside a page corner) take the
+    plane of the nearest fitted node, so that pixels next to them blend valid planes."""
+    missing = ~np.isfinite(planes).all(axis=-1)
+    if not missing.any() or missing.all():
+        return planes
+    _, (j, i) = ndimage.distance_transform_edt(missing, return_indices=True)
+    return planes[j, i]
+
+
+def _outline(pixels: np.ndarray, spacing_px: float, width: int, height: int) -> np.ndarray:
+    """Pixels (H, W) on the region the points sample: the points dilated by 1.5 spacings (which
+    bridges the gaps between neighbours) and eroded back to half a spacing beyond the outermost
+    points (the edge of the region a point stands for). Holes wider than three spacings stay."""
+    seeds = np.ones((height, width), dtype=np.uint8)
+    ij = np.rint(pixels).astype(np.int64)
+    inside = (ij[:, 0] >= 0) & (ij[:, 0] < width) & (ij[:, 1] >= 0) & (ij[:, 1] < height)
+    seeds[ij[inside, 1], ij[inside, 0]] = 0
+    reach = 1.5 * spacing_px
+    dilated = (cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_5) <= reach).astype(np.uint8)
+    return cv2.distanceTransform(dilated, cv2.DIST_L2, cv2.DIST_MASK_5) > reach - 0.5 * spacing_px
 
 
 def _typical(density: np.ndarray) -> float:
@@ -335,12 +354,13 @@ def _two_plane_fits(
     """One-sided planes (n, 3) for nodes next to a fold, and whether a fold was confirmed.
 
     Side A is the most planar half-neighbourhood (cut by a line through the node); side B is
-    fitted to the points A does not explain. Then, repeatedly, each point is given to the plane
-    that is the envelope at its position (the lower one, away from the camera, on a ridge; the
-    upper one in a valley) and both planes are refitted. A fold is confirmed when the two planes
-    meet at more than ``crease_deg``, each side holds at least ``MIN_SIDE_SHARE`` of the points
-    and the pair explains them markedly better than one plane (rms ratio above
-    ``FOLD_RMS_FACTOR``); the node takes the plane of its side."""
+    fitted to the points of the other half that A does not explain. Then, repeatedly, each
+    point is given to the plane that is the envelope at its position (the lower one, away from
+    the camera, on a ridge; the upper one in a valley) and both planes are refitted, under both
+    hypotheses; the one that fits better decides whether the fold is a ridge or a valley.
+    A fold is confirmed when the two planes meet at more than ``crease_deg``, each side holds
+    at least ``MIN_SIDE_SHARE`` of the points and the pair explains them markedly better than
+    one plane (rms ratio above ``FOLD_RMS_FACTOR``); the node takes the plane of its side."""
     k = min(FOLD_NEIGHBOURS, len(pix))
     _, idx = cKDTree(pix).query(node_pix, k=k, workers=-1)
     base = weight[idx]
@@ -351,32 +371,31 @@ def _two_plane_fits(
         + node_planes[:, 2, None] * near[..., 1]
     )
     side_a = np.zeros((len(idx), 3))
+    direction = np.zeros((len(idx), 2))
     best = np.full(len(idx), np.inf)
     for angle in 2.0 * np.pi * np.arange(HALF_PLANE_DIRECTIONS) / HALF_PLANE_DIRECTIONS:
-        half = base * (u @ np.array([np.cos(angle), np.sin(angle)]) >= 0.0)
+        d = np.array([np.cos(angle), np.sin(angle)])
+        half = base * (u @ d >= 0.0)
         c, residual = _local_plane_fit(u, h, half)
         total = half.sum(axis=1)
         rms = np.sqrt((half * residual**2).sum(axis=1) / np.maximum(total, 1e-12))
         better = (rms < best) & (total >= k / 3)
         best = np.where(better, rms, best)
         side_a[better] = c[better]
+        direction[better] = d
     residual_a = h - _local_values(side_a, u)
-    unexplained = (np.abs(residual_a) > 3.0 * noise) & (base > 0)
+    opposite = (u * direction[:, None, :]).sum(axis=2) < 0.0
+    unexplained = (np.abs(residual_a) > 3.0 * noise) & opposite
     side_b, _ = _local_plane_fit(u, h, base * unexplained)
-    ridge = np.where(unexplained, residual_a, 0.0).sum(axis=1) < 0.0
-    for _ in range(TWO_PLANE_ITERATIONS):
-        va, vb = _local_values(side_a, u), _local_values(side_b, u)
-        on_a = np.where(ridge[:, None], va <= vb, va >= vb)
-        side_a, _ = _local_plane_fit(u, h, base * on_a * _tukey(h - va, TUKEY_C * noise))
-        side_b, _ = _local_plane_fit(u, h, base * ~on_a * _tukey(h - vb, TUKEY_C * noise))
     _, residual_one = _local_plane_fit(u, h, base)
-    va, vb = _local_values(side_a, u), _local_values(side_b, u)
-    on_a = np.where(ridge[:, None], va <= vb, va >= vb)
-    residual_two = np.where(on_a, h - va, h - vb)
     total = np.maximum(base.sum(1), 1e-12)
     one = np.sqrt((base * residual_one**2).sum(1) / total)
-    two = np.sqrt((base * residual_two**2).sum(1) / total)
-    share_a = (base * on_a).sum(1) / total
+    fits = [_envelope_pair(u, h, base, side_a, side_b, ridge, noise) for ridge in (True, False)]
+    ridge = fits[0][2] <= fits[1][2]
+    side_a = np.where(ridge[:, None], fits[0][0], fits[1][0])
+    side_b = np.where(ridge[:, None], fits[0][1], fits[1][1])
+    two = np.minimum(fits[0][2], fits[1][2])
+    share_a = np.where(ridge, fits[0][3], fits[1][3])
     na = np.column_stack([-side_a[:, 1:], np.ones(len(idx))])
     nb = np.column_stack([-side_b[:, 1:], np.ones(len(idx))])
     cos = (na * nb).sum(1) / np.linalg.norm(na, axis=1) / np.linalg.norm(nb, axis=1)
@@ -391,6 +410,30 @@ def _two_plane_fits(
         [local[:, 0] - local[:, 1] * node_xy[:, 0] - local[:, 2] * node_xy[:, 1], local[:, 1:]]
     )
     return planes, confirmed
+
+
+def _envelope_pair(
+    u: np.ndarray,
+    h: np.ndarray,
+    base: np.ndarray,
+    side_a: np.ndarray,
+    side_b: np.ndarray,
+    ridge: bool,
+    noise: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Refine two planes assuming a ridge (surface = the lower plane) or a valley (the upper):
+    each point goes to the plane that is the envelope at its position, both are refitted.
+    Returns the planes, the rms of the points about their planes and the share of side A."""
+    for _ in range(TWO_PLANE_ITERATIONS):
+        va, vb = _local_values(side_a, u), _local_values(side_b, u)
+        on_a = (va <= vb) if ridge else (va >= vb)
+        side_a, _ = _local_plane_fit(u, h, base * on_a * _tukey(h - va, TUKEY_C * noise))
+        side_b, _ = _local_plane_fit(u, h, base * ~on_a * _tukey(h - vb, TUKEY_C * noise))
+    va, vb = _local_values(side_a, u), _local_values(side_b, u)
+    on_a = (va <= vb) if ridge else (va >= vb)
+    total = np.maximum(base.sum(1), 1e-12)
+    rms = np.sqrt((base * np.where(on_a, h - va, h - vb) ** 2).sum(1) / total)
+    return side_a, side_b, rms, (base * on_a).sum(1) / total
 
 
 def _local_values(c: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -495,6 +538,8 @@ def rasterize_triangles(
     coef[:, :, 2] = -(coef[:, :, 0] * rx[:, :1] + coef[:, :, 1] * ry[:, :1])
     coef = coef.astype(np.float32)
     origin = (y0[tri] * width + x0[tri]).astype(np.int64)
+    if len(tri) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3), np.float32)
     key = bw * (height + 1) + bh
     order = np.argsort(key, kind="stable")
     bounds = np.flatnonzero(np.diff(key[order])) + 1
@@ -517,16 +562,16 @@ def rasterize_triangles(
             out_tri.append(tri[g[r]])
             out_l1.append(l1.ravel()[inside])
             out_l2.append(l2.ravel()[inside])
-    if not out_pix:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3), np.float32)
     l1, l2 = np.concatenate(out_l1), np.concatenate(out_l2)
     return np.concatenate(out_pix), np.concatenate(out_tri), np.stack([1 - l1 - l2, l1, l2], 1)
 
 
 def _rasterised_faces(
-    pts: np.ndarray, cam: np.ndarray, faces: np.ndarray, camera: Camera
+    pts: np.ndarray, cam: np.ndarray, faces: np.ndarray, camera: Camera, lattice: NodeLattice
 ) -> DepthImage:
-    """Depth image of a meshed cloud: perspective-correct interpolation, nearest surface wins."""
+    """Depth image of a meshed cloud: the inverse depth is interpolated linearly in the
+    normalised coordinates (a, b) of every covered pixel, which is exact for planar triangles
+    under perspective; where triangles overlap the nearest surface wins."""
     if faces.ndim != 2 or faces.shape[1] != 3 or not np.issubdtype(faces.dtype, np.integer):
         raise InputError("cloud", f"faces must be integer triples, got shape {faces.shape}")
     if len(faces) and (faces.min() < 0 or faces.max() >= len(pts)):
@@ -535,28 +580,43 @@ def _rasterised_faces(
     front = cam[:, 2] > 0
     faces = faces[front[faces].all(axis=1)]
     z = np.where(front, cam[:, 2], 1.0)
-    attributes = np.column_stack([cam[:, 0] / z, cam[:, 1] / z, 1.0 / z])
-    pixel, tri, bary = rasterize_triangles(camera.project(pts), faces, width, height)
-    values = np.einsum("kc,kcj->kj", bary, attributes[faces[tri]])
-    pixel, values = _nearest_per_pixel(pixel, values, width * height)
-    fields = np.zeros((3, height * width), dtype=np.float32)
-    fields[:, pixel] = values.T
+    vertex_ab = cam[:, :2] / z[:, None]
+    node_ab = _normalised_coordinates(camera, lattice.node_pixels())
+    a, b = lattice.upsample(node_ab[..., 0]), lattice.upsample(node_ab[..., 1])
+    pixel, tri, _ = rasterize_triangles(camera.project(pts), faces, width, height)
+    corners = faces[tri]
+    bary = barycentric(np.column_stack([a.ravel()[pixel], b.ravel()[pixel]]), vertex_ab[corners])
+    w = (bary / z[corners]).sum(axis=1)
+    pixel, w = _nearest_per_pixel(pixel, w, width * height)
+    w_img = np.zeros(height * width, dtype=np.float32)
+    w_img[pixel] = w
     mask = np.zeros(height * width, dtype=bool)
     mask[pixel] = True
-    a, b, w = (f.reshape(height, width) for f in fields)
-    return _depth_from_inverse_depth(w, a, b, mask.reshape(height, width), camera)
+    return _depth_from_inverse_depth(
+        w_img.reshape(height, width), a, b, mask.reshape(height, width), camera
+    )
 
 
 def _nearest_per_pixel(
-    pixel: np.ndarray, values: np.ndarray, n_pixels: int
+    pixel: np.ndarray, w: np.ndarray, n_pixels: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """Keep, for every pixel listed more than once, the sample with the largest inverse depth
-    (the surface nearest to the camera)."""
+    ``w`` (the surface nearest to the camera)."""
     repeated = np.bincount(pixel, minlength=n_pixels)[pixel] > 1
-    single = ~repeated
     rep = np.flatnonzero(repeated)
-    order = rep[np.lexsort((-values[rep, 2], pixel[rep]))]
+    order = rep[np.lexsort((-w[rep], pixel[rep]))]
     first = np.ones(len(order), dtype=bool)
     first[1:] = pixel[order[1:]] != pixel[order[:-1]]
-    keep = np.concatenate([np.flatnonzero(single), order[first]])
-    return pixel[keep], values[keep]
+    keep = np.concatenate([np.flatnonzero(~repeated), order[first]])
+    return pixel[keep], w[keep]
+
+
+def barycentric(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates (n, 3) of 2D points p (n, 2) in triangles (n, 3, 2), any sign."""
+    e1 = tri[:, 1] - tri[:, 0]
+    e2 = tri[:, 2] - tri[:, 0]
+    d = p - tri[:, 0]
+    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    l1 = (d[:, 0] * e2[:, 1] - d[:, 1] * e2[:, 0]) / det
+    l2 = (e1[:, 0] * d[:, 1] - e1[:, 1] * d[:, 0]) / det
+    return np.column_stack([1.0 - l1 - l2, l1, l2])

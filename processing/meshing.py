@@ -74,10 +74,10 @@ def mesh_from_depth_image(
 
 
 def _grid_positions(size: int, spacing: float) -> np.ndarray:
-    """Integer pixel positions every ``spacing`` pixels, centred in [0, size - 1]."""
-    count = int(np.floor((size - 1) / spacing)) + 1
-    start = np.floor(0.5 * ((size - 1) - (count - 1) * spacing))
-    return np.rint(start + spacing * np.arange(count)).astype(np.int64)
+    """Integer pixel positions from 0 to ``size - 1`` at most ``spacing`` apart (as even as
+    rounding allows), so that the grid reaches the image border."""
+    count = int(np.ceil((size - 1) / spacing)) + 1
+    return np.rint(np.linspace(0.0, size - 1, count)).astype(np.int64)
 
 
 def _grid_edges(ny: int, nx: int) -> np.ndarray:
@@ -182,17 +182,23 @@ def _surface_along(
     depth: DepthImage, start: np.ndarray, step: np.ndarray, t: np.ndarray
 ) -> np.ndarray:
     """Surface points (e, len(t), 3) float64 at fractions ``t`` along the pixel segments
-    ``start + t * step``, bilinear in the depth image (NaN next to pixels without surface)."""
+    ``start + t * step``, bilinear in the depth image over the neighbouring pixels that have
+    surface (NaN where none has)."""
     height, width = depth.mask.shape
     p = start[:, None, :] + t[None, :, None] * step[:, None, :]
     i0 = np.clip(np.floor(p).astype(np.int64), 0, np.array([width - 2, height - 2]))
     f = p - i0
+    total = np.zeros(p.shape[:2])
     out = np.zeros((*p.shape[:2], 3))
     for dj in (0, 1):
         for di in (0, 1):
             weight = (f[..., 0] if di else 1.0 - f[..., 0]) * (f[..., 1] if dj else 1.0 - f[..., 1])
-            out += weight[..., None] * depth.xyz[i0[..., 1] + dj, i0[..., 0] + di]
-    return out
+            j, i = i0[..., 1] + dj, i0[..., 0] + di
+            weight = np.where(depth.mask[j, i], weight, 0.0)
+            total += weight
+            out += weight[..., None] * np.nan_to_num(depth.xyz[j, i])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return out / total[..., None]
 
 
 def _chord_deviation(ends: np.ndarray, points: np.ndarray) -> np.ndarray:

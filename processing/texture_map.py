@@ -7,10 +7,11 @@ camera, which is exact under perspective and lens distortion. That map is evalua
 lattice every few output pixels and interpolated bilinearly in between (the map is smooth
 inside the mesh's flat pieces), then the image is resampled with ``cv2.remap``.
 
-Antialiasing: where an output pixel spans more than one source pixel (scale ratio rho > 1),
-the source is prefiltered with a Gaussian of sigma (rho - 1) / 2 source pixels; ratios vary
-over the page, so a few prefiltered levels are resampled and blended per pixel by log ratio.
-Where the output is finer than the source it is a plain bicubic resampling.
+Antialiasing: where an output pixel spans more than one source pixel (scale ratio rho > 1,
+the largest singular value of the map's Jacobian), the source is taken from a Gaussian pyramid
+(``cv2.pyrDown`` octaves) and the two octaves around log2(rho) are blended per pixel
+(trilinear mipmapping), so detail finer than the output's sampling averages out instead of
+aliasing. Where the output is finer than the source it is a plain bicubic resampling.
 Output pixels whose centre is not inside the flat mesh are white with alpha 0.
 """
 
@@ -23,13 +24,14 @@ import numpy as np
 from scipy import ndimage
 
 from processing.camera import Camera
-from processing.depth_image import NodeLattice, rasterize_triangles
+from processing.depth_image import NodeLattice, barycentric, rasterize_triangles
 from processing.errors import InputError
 from processing.meshing import SurfaceMesh
 
 MM_PER_INCH = 25.4
-DEFAULT_MAP_STEP_PX = 4
-LEVELS_PER_OCTAVE = 2
+DEFAULT_MAP_STEP_PX = 6
+MAX_OCTAVES = 6
+EXTENSION_NODES = 3.0
 
 
 @dataclass
@@ -64,22 +66,24 @@ def warp_to_flat(
     origin = low + 0.5 * pitch
     corners = (uv - origin) / pitch  # output pixel coordinates of the vertices
     lattice = NodeLattice(int(map_step_px), width, height)
-    source = _source_at_nodes(mesh, corners, camera, lattice)
+    source, on_mesh = _source_at_nodes(mesh, corners, camera, lattice)
     map_x, map_y = lattice.upsample(source[..., 0]), lattice.upsample(source[..., 1])
-    ratio = lattice.upsample(_scale_ratio(source, lattice.step))
-    covered = _inside_boundary(corners, mesh.faces, width, height)
-    rgba = _resample(np.asarray(image, dtype=np.float32), map_x, map_y, ratio)
-    rgba[~covered] = (1.0, 1.0, 1.0, 0.0)
+    octave = np.log2(np.clip(_scale_ratio(source, lattice.step), 1.0, 2.0**MAX_OCTAVES))
+    octave[~on_mesh] = 0.0
+    source_rgba = cv2.cvtColor(np.asarray(image, dtype=np.float32), cv2.COLOR_RGB2RGBA)
+    rgba = _resample(source_rgba, map_x, map_y, octave, lattice)
+    outside = np.flatnonzero(~_inside_boundary(corners, mesh.faces, width, height))
+    rgba.reshape(-1, 4)[outside] = (1.0, 1.0, 1.0, 0.0)
     return FlatImage(rgba=rgba, origin_mm=origin, dpi=float(dpi))
 
 
 def _source_at_nodes(
     mesh: SurfaceMesh, corners: np.ndarray, camera: Camera, lattice: NodeLattice
-) -> np.ndarray:
+) -> tuple[np.ndarray, np.ndarray]:
     """Source pixel (x, y) at every lattice node (ny, nx, 2): the 3D point interpolated in the
-    node's flat triangle, projected. Nodes off the mesh use the affine extension of the
-    triangle of their nearest on-mesh node, so that output pixels near the outline
-    interpolate between consistent values."""
+    node's flat triangle, projected; and whether the node lies on the mesh (ny, nx). Nodes off
+    the mesh use the affine extension of the triangle of their nearest on-mesh node, so that
+    output pixels near the outline interpolate between consistent values."""
     node_pix = lattice.node_pixels()
     ny, nx = lattice.shape
     s = lattice.step
@@ -91,24 +95,14 @@ def _source_at_nodes(
     missing = node_tri.reshape(ny, nx) < 0
     if missing.all():
         raise InputError("mesh", "the flat mesh covers no output pixel")
-    _, (nj, ni) = ndimage.distance_transform_edt(missing, return_indices=True)
-    node_tri = node_tri.reshape(ny, nx)[nj, ni].ravel()
-    p = node_pix.reshape(-1, 2)
-    faces = mesh.faces[node_tri]
-    bary = _barycentric(p, corners[faces])
+    distance, (nj, ni) = ndimage.distance_transform_edt(missing, return_indices=True)
+    needed = np.flatnonzero(distance.ravel() <= EXTENSION_NODES)
+    faces = mesh.faces[node_tri.reshape(ny, nx)[nj, ni].ravel()[needed]]
+    bary = barycentric(node_pix.reshape(-1, 2)[needed], corners[faces])
     points = np.einsum("nk,nkc->nc", bary, mesh.vertices[faces])
-    return camera.project(points).reshape(ny, nx, 2)
-
-
-def _barycentric(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """Barycentric coordinates (n, 3) of points p (n, 2) in triangles (n, 3, 2), any sign."""
-    e1 = tri[:, 1] - tri[:, 0]
-    e2 = tri[:, 2] - tri[:, 0]
-    d = p - tri[:, 0]
-    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    l1 = (d[:, 0] * e2[:, 1] - d[:, 1] * e2[:, 0]) / det
-    l2 = (e1[:, 0] * d[:, 1] - e1[:, 1] * d[:, 0]) / det
-    return np.column_stack([1.0 - l1 - l2, l1, l2])
+    source = np.zeros((ny * nx, 2))
+    source[needed] = camera.project(points)
+    return source.reshape(ny, nx, 2), ~missing
 
 
 def _inside_boundary(corners: np.ndarray, faces: np.ndarray, width: int, height: int) -> np.ndarray:
@@ -139,31 +133,39 @@ def _inside_boundary(corners: np.ndarray, faces: np.ndarray, width: int, height:
 
 
 def _resample(
-    image: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, ratio: np.ndarray
+    image: np.ndarray,
+    map_x: np.ndarray,
+    map_y: np.ndarray,
+    octave: np.ndarray,
+    lattice: NodeLattice,
 ) -> np.ndarray:
-    """RGBA (h, w, 4) float32 of the image at the source map, prefiltered where the output
-    samples the source more coarsely than one source pixel per output pixel (``ratio``)."""
-    source = np.dstack([image, np.ones(image.shape[:2], dtype=np.float32)])
-    level = LEVELS_PER_OCTAVE * np.log2(np.maximum(ratio, 1.0))
-    top = int(np.ceil(level.max()))
+    """The image (h, w, C) float32 at the source map; ``octave`` (ny, nx) is log2 of the scale
+    ratio at the lattice nodes: 0 resamples the image itself (bicubic), larger values blend
+    the two Gaussian-pyramid octaves around it."""
+    top = int(np.ceil(octave.max()))
     if top == 0:
-        out = _remap(source, map_x, map_y)
+        out = _remap(image, map_x, map_y)
     else:
-        out = np.zeros((*map_x.shape, 4), dtype=np.float32)
+        level = lattice.upsample(octave)
+        out = np.zeros((*map_x.shape, image.shape[2]), dtype=np.float32)
+        pyramid = image
         for k in range(top + 1):
+            if k:
+                pyramid = cv2.pyrDown(pyramid)
             weight = np.clip(1.0 - np.abs(level - k), 0.0, 1.0)
-            if not weight.any():
-                continue
-            rho = 2.0 ** (k / LEVELS_PER_OCTAVE)
-            sigma = 0.5 * (rho - 1.0)
-            blurred = cv2.GaussianBlur(source, (0, 0), sigma) if sigma > 0 else source
-            out += weight[..., None] * _remap(blurred, map_x, map_y)
+            if weight.any():
+                scale = np.float32(0.5**k)
+                out += weight[..., None] * _remap(pyramid, map_x * scale, map_y * scale)
     np.clip(out, 0.0, 1.0, out=out)
     return out
 
 
 def _remap(source: np.ndarray, map_x: np.ndarray, map_y: np.ndarray) -> np.ndarray:
-    return cv2.remap(source, map_x, map_y, cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)
+    """Bicubic resampling; OpenCV resamples at 1/32 pixel, so the maps are converted to its
+    fixed-point form first, which is faster for the same result."""
+    fixed, fraction = cv2.convertMaps(map_x, map_y, cv2.CV_16SC2)
+    out = cv2.remap(source, fixed, fraction, cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)
+    return out.reshape(*map_x.shape, source.shape[2])
 
 
 def _scale_ratio(source: np.ndarray, step: int) -> np.ndarray:

@@ -45,13 +45,13 @@ from processing.shading.illumination_edges import (
     matching_modelled_step,
     rgb_edges,
 )
-from processing.shading.lighting_model import LUMINANCE_FLOOR, SmoothShading, smooth_shading
+from processing.shading.lighting_model import LUMINANCE_FLOOR, smooth_shading
 from processing.shading.normals import surface_geometry
 from processing.shading.poisson import forward_gradient, reintegrate
 
-
-GATE = True
-STEP_OFFSET_PX = 2.0
+# half the span (image pixels) over which a step across a crease is measured: wider than the
+# antialiasing blur of a sharp step, narrower than the content next to it
+STEP_HALF_SPAN_PX = 2.0
 
 
 @dataclass(frozen=True)
@@ -65,11 +65,12 @@ class ShadingOptions:
     canny_high: float = 0.06
     normal_sigma_mm: float = 1.5  # smoothing of the depth image before taking normals
     crease_min_angle_deg: float = 5.0  # smallest fold angle detected as a crease
-    coincidence_mm: float = 0.6  # RGB edge to crease distance for an illumination pixel
+    coincidence_mm: float = 0.4  # RGB edge to crease distance for an illumination pixel
     zero_radius_px: int = 1  # illumination pixels widened by this many pixels
     bleed_angle_deg: float = 30.0
     step_tolerance: float = 0.3
     min_step: float = 0.03  # smallest modelled log-shading step at a crease to zero (smooth on)
+    min_explained: float = 0.5  # the smooth model is used only if it explains this much
     screening_mm: float = 5.0  # attachment length to the model-corrected image (smooth on)
     chroma: Literal["original", "scaled"] = "scaled"
 
@@ -154,7 +155,7 @@ def correct_shading(
     log_shading = np.zeros((h, w), np.float32)
     shading = None
     if options.smooth:
-        model: SmoothShading = smooth_shading(
+        log_shading = smooth_shading(
             image,
             edges & ~(candidates & ~bleed),
             geometry,
@@ -162,19 +163,21 @@ def correct_shading(
             options.coincidence_mm,
             near & ~bleed,
             crease_orientation,
+            options.min_explained,
         )
-        log_shading = np.where(mask, model.log_shading, 0.0).astype(np.float32)
+        log_shading[~mask] = 0.0
         shading = np.exp(log_shading).astype(np.float32)
-        if GATE:
-            near = matching_modelled_step(
-                near, log_y, log_shading, crease_orientation, STEP_OFFSET_PX, options.step_tolerance, options.min_step
-            )
-            candidates = dilate(near, options.zero_radius_px) & mask
-            bleed &= candidates
-        else:
-            stepped = model.step_near_creases >= options.min_step
-            candidates &= stepped
-            bleed &= stepped
+        near = matching_modelled_step(
+            near,
+            log_y,
+            log_shading,
+            crease_orientation,
+            STEP_HALF_SPAN_PX,
+            options.step_tolerance,
+            options.min_step,
+        )
+        candidates = dilate(near, options.zero_radius_px) & mask
+        bleed &= candidates
 
     if not options.edges:
         gain = np.exp(-log_shading)

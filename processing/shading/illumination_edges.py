@@ -69,7 +69,8 @@ def matching_modelled_step(
     theta = orientation[r, c]
     observed = across_difference(log_y, r, c, theta, offset_px)
     modelled = across_difference(log_shading, r, c, theta, offset_px)
-    ok = (np.abs(modelled) >= min_step) & (np.abs(observed - modelled) <= tolerance * np.abs(modelled))
+    size = np.abs(modelled)
+    ok = (size >= min_step) & (np.abs(observed - modelled) <= tolerance * size)
     out = np.zeros_like(pixels)
     out[r[ok], c[ok]] = True
     return out

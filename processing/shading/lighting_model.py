@@ -18,8 +18,6 @@ crease band; within that band each normal is replaced by the one on its side of 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import cv2
 import numpy as np
 from scipy import ndimage
@@ -37,14 +35,6 @@ SHARPEN_BAND_SIGMAS = 2.5
 WHITE_PERCENTILE = 99.0
 MAX_CHROMA_CHANGE = 0.02  # largest channel disagreement (log units) of a shading-only pair
 RIDGE = 1e-6
-
-
-@dataclass(frozen=True)
-class SmoothShading:
-    """The fitted model on the image grid."""
-
-    log_shading: np.ndarray  # (H,W) float32, 0 at the brightest-lit paper
-    step_near_creases: np.ndarray  # (H,W) float32 local range of the log shading (crease steps)
 
 
 def lighting_basis(geometry: SurfaceGeometry) -> np.ndarray:
@@ -88,9 +78,10 @@ def _segment_pairs(
     return a, a + span * w
 
 
-def _huber_irls(a: np.ndarray, b: np.ndarray, groups: np.ndarray) -> np.ndarray:
+def _huber_irls(a: np.ndarray, b: np.ndarray, groups: np.ndarray) -> tuple[np.ndarray, float]:
     """Robust least squares min sum huber(r / s_g), r = a @ x - b, with s_g the MAD scale of
-    each group's residuals (one group per span), re-estimated at every iteration."""
+    each group's residuals (one group per span), re-estimated at every iteration. Returns x and
+    the fraction of the weighted data energy it explains, 1 - sum w r^2 / sum w b^2."""
     x = np.zeros(a.shape[1])
     weights = np.ones(len(b))
     n_groups = int(groups.max()) + 1
@@ -106,7 +97,8 @@ def _huber_irls(a: np.ndarray, b: np.ndarray, groups: np.ndarray) -> np.ndarray:
                 scale[g] = max(1.4826 * np.median(np.abs(rg)), 1e-4)
         u = np.abs(r) / scale[groups]
         weights = np.where(u <= HUBER_K, 1.0, HUBER_K / np.maximum(u, 1e-12)) / scale[groups] ** 2
-    return x
+    explained = 1.0 - float((weights * r**2).sum() / max((weights * b**2).sum(), 1e-30))
+    return x, explained
 
 
 def fit_log_shading(
@@ -114,9 +106,12 @@ def fit_log_shading(
     geometry: SurfaceGeometry,
     endpoint_ok: np.ndarray,
     blocked: np.ndarray,
+    min_explained: float,
     seed: int = 0,
-) -> np.ndarray:
-    """Fitted log shading (h, w) on the working grid, zero mean over the valid pixels.
+) -> tuple[np.ndarray, float]:
+    """Fitted log shading (h, w) on the working grid, zero mean over the valid pixels, and the
+    fraction of the pairs' (robustly weighted) log-luminance changes it explains; zero if that
+    fraction is below ``min_explained`` (the changes are reflectance, not shading).
     ``log_rgb``: (h, w, 3) log intensities; ``endpoint_ok``: pixels usable as pair ends;
     ``blocked``: content-edge pixels no pair may span."""
     basis = lighting_basis(geometry)
@@ -146,17 +141,19 @@ def fit_log_shading(
         groups.append(np.full(len(a_idx), g))
     log_shading = np.zeros(basis.shape[1:], np.float32)
     if not rows_a or sum(len(r) for r in rows_b) < 10 * len(basis):
-        return log_shading
-    coef = _huber_irls(
+        return log_shading, 0.0
+    coef, explained = _huber_irls(
         np.concatenate(rows_a).astype(np.float64),
         np.concatenate(rows_b).astype(np.float64),
         np.concatenate(groups),
     )
+    if explained < min_explained:
+        return log_shading, explained
     log_shading = np.tensordot(coef.astype(np.float32), basis, axes=1)
     valid = geometry.valid
     log_shading[valid] -= log_shading[valid].mean()
     log_shading[~valid] = 0.0
-    return log_shading.astype(np.float32)
+    return log_shading.astype(np.float32), explained
 
 
 def _fill_invalid_nearest(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -173,11 +170,15 @@ def smooth_shading(
     crease_exclusion_mm: float,
     illumination_pixels: np.ndarray,
     crease_orientation: np.ndarray,
-) -> SmoothShading:
-    """Fit the lighting model to ``image`` (H,W,3) on the working grid of ``geometry``:
-    ``content_edges`` (H,W) are the reflectance edges no pair may span, ``crease_distance`` the
-    working-grid distance to the crease ridges, within ``crease_exclusion_mm`` of which no pair may
-    end. The log shading is shifted so that its ``WHITE_PERCENTILE`` is 0."""
+    min_explained: float,
+) -> np.ndarray:
+    """The lighting model's log shading (H,W) fitted to ``image`` (H,W,3) on the working grid of
+    ``geometry``, zero where the model does not explain ``min_explained`` of the changes.
+
+    ``content_edges`` (H,W): reflectance edges no pair may span; ``crease_distance``: working-grid
+    distance to the crease ridges, within ``crease_exclusion_mm`` of which no pair may end. The
+    log shading is shifted so that its ``WHITE_PERCENTILE`` is 0 and brought to the image grid
+    with its steps on the ``illumination_pixels`` (across ``crease_orientation``, (H,W) rad)."""
     h, w = content_edges.shape
     size = geometry.valid.shape[::-1]
     valid = geometry.valid
@@ -188,15 +189,13 @@ def smooth_shading(
     inner = cv2.erode(valid.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     small = cv2.resize(np.asarray(image, np.float32), size, interpolation=cv2.INTER_AREA)
     log_rgb = np.log(np.maximum(small, LUMINANCE_FLOOR))
-    log_shading = fit_log_shading(log_rgb, sharp, inner & ~near & ~blocked, blocked)
-    if valid.any():
-        log_shading -= np.percentile(log_shading[valid], WHITE_PERCENTILE)
-        log_shading = _fill_invalid_nearest(log_shading, valid)
-    reach = 2 * int(np.ceil(crease_exclusion_mm / geometry.pitch_mm)) + 3
-    kernel = np.ones((reach, reach), np.uint8)
-    local_range = cv2.dilate(log_shading, kernel) - cv2.erode(log_shading, kernel)
-    px_per_working = w / size[0]
-    reach_px = (crease_exclusion_mm / geometry.pitch_mm + 2.0) * px_per_working
+    log_shading, explained = fit_log_shading(
+        log_rgb, sharp, inner & ~near & ~blocked, blocked, min_explained
+    )
+    if not valid.any() or explained < min_explained:
+        return np.zeros((h, w), np.float32)
+    log_shading -= np.percentile(log_shading[valid], WHITE_PERCENTILE)
+    log_shading = _fill_invalid_nearest(log_shading, valid)
+    reach_px = (crease_exclusion_mm / geometry.pitch_mm + 2.0) * w / size[0]
     full = align_steps_to_edges(log_shading, illumination_pixels, crease_orientation, reach_px)
-    step = cv2.resize(local_range, (w, h), interpolation=cv2.INTER_NEAREST)
-    return SmoothShading(full.astype(np.float32), step.astype(np.float32))
+    return full.astype(np.float32)
