@@ -14,6 +14,7 @@ from processing.errors import InputError
 
 DEFAULT_NEIGHBOURS = 8
 DEFAULT_SPACING_FACTOR = 3.0
+NEIGHBOUR_EPS = 0.5  # approximate neighbours (within 1.5x the true distances) suffice here
 
 
 def outliers_from_neighbours(
@@ -31,10 +32,10 @@ def outliers_from_neighbours(
     the local spacing (the median nearest-neighbour distance of its neighbours, which an
     isolated point does not inflate).
     """
-    centre = np.median(points[neighbours], axis=1)
+    centre = _median_along_axis1(points[neighbours])
     offset = np.linalg.norm(points - centre, axis=1)
     if threshold_mm is None:
-        local_spacing = np.median(nearest_distance[neighbours], axis=1)
+        local_spacing = _median_along_axis1(nearest_distance[neighbours])
         threshold = spacing_factor * local_spacing
     else:
         threshold = np.full(len(points), float(threshold_mm))
@@ -53,5 +54,13 @@ def remove_outliers(
         raise InputError("cloud", f"points must have shape (N, 3), got {pts.shape}")
     if len(pts) <= neighbours:
         return np.ones(len(pts), dtype=bool)
-    dist, idx = cKDTree(pts).query(pts, k=neighbours + 1, workers=-1)
+    tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)
+    dist, idx = tree.query(pts, k=neighbours + 1, eps=NEIGHBOUR_EPS, workers=-1)
     return ~outliers_from_neighbours(pts, idx[:, 1:], dist[:, 1], threshold_mm, spacing_factor)
+
+
+def _median_along_axis1(values: np.ndarray) -> np.ndarray:
+    """Median over axis 1 of a small axis (a sort is faster than np.median there)."""
+    ordered = np.sort(values, axis=1)
+    k = values.shape[1]
+    return 0.5 * (ordered[:, (k - 1) // 2] + ordered[:, k // 2])

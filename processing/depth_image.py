@@ -8,9 +8,9 @@ camera's undistorted normalised coordinates (a, b) the inverse depth w = 1 / z_c
 is linear, w = p0 + p1 a + p2 b, so fitting w averages the scanner noise along the viewing rays
 without perspective bias. The fits are Gaussian-weighted least squares at the nodes of a lattice
 every ``lattice_px`` pixels, computed from moments splatted onto the lattice and blurred, with
-one Tukey reweighting pass that drops points more than two point spacings (or 4.7 noise sigmas)
-off the first fit. Between nodes the corner planes are blended
-bilinearly, which is exact for planes. Two refinements keep folds sharp:
+one Tukey reweighting pass that drops points more than two point spacings (or 4.7 noise
+sigmas) off the first fit: isolated outliers do not reach the result. Between nodes the corner
+planes are blended bilinearly, which is exact for planes. Two refinements keep folds sharp:
 
 * A node whose neighbourhood is not planar (residual above 1.5 noise sigmas) is refitted with
   two planes, one per side of a fold, each from the cloud points for which it is the envelope
@@ -49,6 +49,7 @@ MIN_POINTS = 4.0
 OUTLIER_SPACINGS = 2.0
 MIN_SIDE_SHARE = 0.05
 FOLD_NEIGHBOURS = 48
+FOLD_REACH_SPACINGS = 6.0  # covers the FOLD_NEIGHBOURS nearest points (~4 spacings)
 HALF_PLANE_DIRECTIONS = 8
 TWO_PLANE_ITERATIONS = 3
 
@@ -112,6 +113,12 @@ class NodeLattice:
         ys = (np.arange(ny) - 0.5) * self.step - 0.5
         gx, gy = np.meshgrid(xs, ys)
         return np.stack([gx, gy], axis=-1)
+
+    def covers(self, pixels: np.ndarray) -> np.ndarray:
+        """(n,) bool: pixels (n, 2) inside the lattice's outer ring of nodes."""
+        ny, nx = self.shape
+        g = self.to_nodes(pixels)
+        return (g[:, 0] >= 0) & (g[:, 0] <= nx - 1) & (g[:, 1] >= 0) & (g[:, 1] <= ny - 1)
 
     def to_nodes(self, pixels: np.ndarray) -> np.ndarray:
         """Pixel coordinates (..., 2) in node units (node (j, i) at (i, j))."""
@@ -228,12 +235,26 @@ def _moment_fit(
 
 def _plane_values(planes: np.ndarray, xyh: np.ndarray) -> np.ndarray:
     """h of planes (n, 3) (c, gx, gy) at the points' x, y (n, 3)."""
-    return planes[:, 0] + planes[:, 1] * xyh[:, 0] + planes[:, 2] * xyh[:, 1]
+    with np.errstate(invalid="ignore"):
+        return planes[:, 0] + planes[:, 1] * xyh[:, 0] + planes[:, 2] * xyh[:, 1]
 
 
 def _tukey(residual: np.ndarray, scale: float | np.ndarray) -> np.ndarray:
     x = residual / scale
     return np.where(np.abs(x) < 1.0, (1.0 - x * x) ** 2, 0.0)
+
+
+@dataclass(frozen=True)
+class _Planes:
+    """Robust node planes (ny, nx, 3) as (c, gx, gy) in ``frame`` (NaN where too few points),
+    which nodes hold a one-sided plane at a confirmed fold, the points' robust weights and the
+    mean point spacing in pixels."""
+
+    planes: np.ndarray
+    fold: np.ndarray
+    weight: np.ndarray
+    spacing_px: float
+    frame: _Frame
 
 
 def _fitted_surface(
@@ -244,49 +265,83 @@ def _fitted_surface(
     kernel_spacings: float,
     crease_deg: float,
 ) -> DepthImage:
-    """Depth image of a face-less cloud from robust local plane fits on the node lattice."""
+    """Depth image of a face-less cloud from robust local plane fits on the node lattice (points
+    seen outside the lattice's reach, beyond one node past the image border, do not count)."""
     pix = camera.project(pts)
+    seen = lattice.covers(pix)
+    pix, cam = pix[seen], cam[seen]
+    if len(pix) < 3:
+        raise InputError("cloud", f"only {len(pix)} points are seen by the still camera")
+    node_pix = lattice.node_pixels()
+    node_ab = _normalised_coordinates(camera, node_pix)
+    fitted = _node_planes(pix, cam, camera, lattice, node_ab, kernel_spacings, crease_deg)
+    inverse = fitted.frame.inverse_depth_planes(_extend_to_sparse_nodes(fitted.planes))
+    a, b = lattice.upsample(node_ab[..., 0]), lattice.upsample(node_ab[..., 1])
+    w = cv2.add(
+        lattice.upsample(inverse[..., 0]),
+        cv2.add(cv2.multiply(lattice.upsample(inverse[..., 1]), a),
+                cv2.multiply(lattice.upsample(inverse[..., 2]), b)),
+    )
+    mask = _outline(pix[fitted.weight > 0], fitted.spacing_px, camera.width, camera.height)
+    mask &= np.isfinite(w)
+    _envelope_at_folds(w, a, b, mask, lattice, inverse, node_ab, fitted.fold, crease_deg)
+    return _depth_from_inverse_depth(w, a, b, mask, camera)
+
+
+def _node_planes(
+    pix: np.ndarray,
+    cam: np.ndarray,
+    camera: Camera,
+    lattice: NodeLattice,
+    node_ab: np.ndarray,
+    kernel_spacings: float,
+    crease_deg: float,
+) -> _Planes:
+    """Plane fits at the nodes: uniform, then Tukey-reweighted against outliers, then two-sided
+    where the neighbourhood straddles a fold."""
     ab = cam[:, :2] / cam[:, 2:3]
-    w = 1.0 / cam[:, 2]
     frame = _Frame(float(np.median(ab[:, 0])), float(np.median(ab[:, 1])),
                    float(np.median(cam[:, 2])))
-    xyh = frame.coordinates(ab, w)
+    xyh = frame.coordinates(ab, 1.0 / cam[:, 2])
     to_nodes = lattice.bilinear_weights(pix)
     counts = cv2.GaussianBlur(np.asarray(to_nodes.sum(axis=1)).reshape(lattice.shape), (0, 0), 1.0)
     spacing_nodes = 1.0 / np.sqrt(_typical(counts))
     spacing_px = spacing_nodes * lattice.step
-    spacing_mm = spacing_px * frame.z0 / camera.K[0, 0]
     sigma = kernel_spacings * spacing_nodes
     first = _moment_fit(lattice, to_nodes, xyh, np.ones(len(pix)), sigma)
     at_points = to_nodes.T @ np.nan_to_num(first.planes.reshape(-1, 3), nan=np.inf)
     residual = xyh[:, 2] - _plane_values(at_points, xyh)
     finite = np.isfinite(residual)
     noise = max(MAD_TO_SIGMA * float(np.median(np.abs(residual[finite]))), MIN_NOISE_MM)
+    spacing_mm = spacing_px * frame.z0 / camera.K[0, 0]
     outlier_scale = max(TUKEY_C * noise, OUTLIER_SPACINGS * spacing_mm)
     weight = np.where(finite, _tukey(np.where(finite, residual, 0.0), outlier_scale), 0.0)
     fit = _moment_fit(lattice, to_nodes, xyh, weight, sigma)
     planes = fit.planes
     node_noise = max(float(np.nanmedian(fit.rms)), MIN_NOISE_MM)
     fold = fit.rms > FOLD_RMS_FACTOR * node_noise
-    node_pix = lattice.node_pixels()
-    node_ab = _normalised_coordinates(camera, node_pix)
     if fold.any():
         j, i = np.nonzero(fold)
         node_xy = frame.coordinates(node_ab[j, i], np.zeros(len(j)))[:, :2]
-        sided, is_fold = _two_plane_fits(
-            pix, xyh, weight, node_pix[j, i], node_xy, planes[j, i], node_noise, crease_deg
+        near = _near_nodes(lattice, pix, fold, FOLD_REACH_SPACINGS * spacing_nodes)
+        sided, confirmed = _two_plane_fits(
+            pix[near], xyh[near], weight[near], lattice.node_pixels()[j, i], node_xy,
+            planes[j, i], node_noise, crease_deg,
         )
-        planes[j[is_fold], i[is_fold]] = sided[is_fold]
-        fold[j[~is_fold], i[~is_fold]] = False
-    inverse = frame.inverse_depth_planes(_extend_to_sparse_nodes(planes))
-    a, b = lattice.upsample(node_ab[..., 0]), lattice.upsample(node_ab[..., 1])
-    w_img = lattice.upsample(inverse[..., 0])
-    w_img += lattice.upsample(inverse[..., 1]) * a
-    w_img += lattice.upsample(inverse[..., 2]) * b
-    mask = _outline(pix[weight > 0], spacing_px, camera.width, camera.height)
-    mask &= np.isfinite(w_img)
-    _envelope_at_folds(w_img, a, b, mask, lattice, inverse, node_ab, fold, crease_deg)
-    return _depth_from_inverse_depth(w_img, a, b, mask, camera)
+        planes[j[confirmed], i[confirmed]] = sided[confirmed]
+        fold[j[~confirmed], i[~confirmed]] = False
+    return _Planes(planes, fold, weight, spacing_px, frame)
+
+
+def _near_nodes(
+    lattice: NodeLattice, pix: np.ndarray, flag: np.ndarray, reach_nodes: float
+) -> np.ndarray:
+    """(n,) bool: points within ``reach_nodes`` of a flagged node (ny, nx)."""
+    r = int(np.ceil(reach_nodes))
+    zone = cv2.dilate(flag.astype(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0
+    ny, nx = lattice.shape
+    g = np.rint(lattice.to_nodes(pix)).astype(np.int64)
+    return zone[np.clip(g[:, 1], 0, ny - 1), np.clip(g[:, 0], 0, nx - 1)]
 
 
 def _extend_to_sparse_nodes(planes: np.ndarray) -> np.ndarray:
@@ -486,20 +541,20 @@ def _envelope_at_folds(
 def _depth_from_inverse_depth(
     w: np.ndarray, a: np.ndarray, b: np.ndarray, mask: np.ndarray, camera: Camera
 ) -> DepthImage:
-    """World points C + R^T (a, b, 1) / w on the viewing rays, NaN outside ``mask``."""
-    mask = mask & (w > 0) & np.isfinite(w)
-    z = np.divide(1.0, w, out=np.full(w.shape, np.nan, dtype=np.float32), where=mask)
-    rt = camera.R.T.astype(np.float32)
-    centre = camera.center.astype(np.float32)
-    xyz = np.empty((*w.shape, 3), dtype=np.float32)
-    for k in range(3):
-        channel = xyz[..., k]
-        np.multiply(a, rt[k, 0], out=channel)
-        channel += b * rt[k, 1]
-        channel += rt[k, 2]
-        channel *= z
-        channel += centre[k]
-    return DepthImage(xyz=xyz, mask=mask)
+    """World points C + R^T (a, b, 1) / w on the viewing rays, NaN outside ``mask`` (OpenCV
+    element-wise operations: a few times faster than numpy on these image-sized arrays)."""
+    mask = mask & (w > 0)
+    z = cv2.divide(1.0, w)
+    z[~mask] = np.nan
+    rt = camera.R.T
+    centre = camera.center
+    channels = [
+        cv2.add(
+            cv2.multiply(cv2.addWeighted(a, rt[k, 0], b, rt[k, 1], rt[k, 2]), z), centre[k]
+        )
+        for k in range(3)
+    ]
+    return DepthImage(xyz=cv2.merge(channels), mask=mask)
 
 
 def rasterize_triangles(

@@ -11,8 +11,8 @@ grid cell gives two triangles. Two refinements keep the mesh true to the surface
 * Folds: a triangle edge along which the surface is longer than the edge by more than
   ``kink_mm`` (the length a triangle spanning the fold would lose) gets a vertex on the
   crease (where the straight surface profiles on either side of the bend meet) and the
-  triangles are split there, so no triangle spans a fold and cuts its
-  corner (which would shorten the flattened page).
+  triangles are split there, so no triangle spans a fold and cuts its corner (which would
+  shorten the flattened page).
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from processing.depth_image import DepthImage
@@ -28,6 +29,7 @@ from processing.errors import InputError
 DEFAULT_KINK_MM = 0.002
 MIN_SPLIT_OFFSET_PX = 2
 QUARTER_FRACTION = 0.6
+REMAP_COLUMNS = 4096  # cv2.remap needs image sides below 32767
 
 
 @dataclass
@@ -139,13 +141,14 @@ def _edge_points(
         point_xyz[sel] = depth.xyz[ij[:, 1], ij[:, 0]]
         has_point[sel] = last > 0
     both = np.flatnonzero(va & vb)
-    ends = _surface_along(depth, start[both], step[both], t[[0, -1]])
+    sampler = _SurfaceSampler.of(depth)
+    ends = sampler.along(start[both], step[both], t[[0, -1]])
     chord = np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)
     f_min = MIN_SPLIT_OFFSET_PX / n_steps
     smallest_kink = np.sqrt(2.0 * chord * f_min * (1.0 - f_min) * kink_mm)
-    quarter = _chord_deviation(ends, _surface_along(depth, start[both], step[both], t_quarter))
+    quarter = _chord_deviation(ends, sampler.along(start[both], step[both], t_quarter))
     both = both[quarter.max(axis=1) > QUARTER_FRACTION * smallest_kink]
-    xyz = _surface_along(depth, start[both], step[both], t)
+    xyz = sampler.along(start[both], step[both], t)
     inside = np.isfinite(xyz).all(axis=(1, 2))
     both, xyz = both[inside], xyz[inside]
     deviation = _chord_deviation(xyz[:, [0, -1]], xyz)
@@ -178,27 +181,35 @@ def _samples(start: np.ndarray, step: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.rint(start[:, None, :] + t[None, :, None] * step[:, None, :]).astype(np.int64)
 
 
-def _surface_along(
-    depth: DepthImage, start: np.ndarray, step: np.ndarray, t: np.ndarray
-) -> np.ndarray:
-    """Surface points (e, len(t), 3) float64 at fractions ``t`` along the pixel segments
-    ``start + t * step``, bilinear in the depth image over the neighbouring pixels that have
-    surface (NaN where none has)."""
-    height, width = depth.mask.shape
-    p = start[:, None, :] + t[None, :, None] * step[:, None, :]
-    i0 = np.clip(np.floor(p).astype(np.int64), 0, np.array([width - 2, height - 2]))
-    f = p - i0
-    total = np.zeros(p.shape[:2])
-    out = np.zeros((*p.shape[:2], 3))
-    for dj in (0, 1):
-        for di in (0, 1):
-            weight = (f[..., 0] if di else 1.0 - f[..., 0]) * (f[..., 1] if dj else 1.0 - f[..., 1])
-            j, i = i0[..., 1] + dj, i0[..., 0] + di
-            weight = np.where(depth.mask[j, i], weight, 0.0)
-            total += weight
-            out += weight[..., None] * np.nan_to_num(depth.xyz[j, i])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return out / total[..., None]
+@dataclass(frozen=True)
+class _SurfaceSampler:
+    """Bilinear sampling of the depth image over the pixels that have surface: the surface
+    points with NaN replaced by 0 and the mask as weights, both resampled by ``cv2.remap``
+    (which places samples to 1/32 pixel)."""
+
+    xyz: np.ndarray
+    weight: np.ndarray
+
+    @classmethod
+    def of(cls, depth: DepthImage) -> _SurfaceSampler:
+        return cls(np.nan_to_num(depth.xyz), depth.mask.astype(np.float32))
+
+    def along(self, start: np.ndarray, step: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Surface points (e, len(t), 3) float64 at fractions ``t`` along the pixel segments
+        ``start + t * step`` (NaN where no neighbouring pixel has surface)."""
+        p = (start[:, None, :] + t[None, :, None] * step[:, None, :]).astype(np.float32)
+        shape = p.shape[:2]
+        n = p.shape[0] * p.shape[1]
+        if n == 0:
+            return np.zeros((*shape, 3))
+        flat = np.zeros((-(-n // REMAP_COLUMNS) * REMAP_COLUMNS, 2), dtype=np.float32)
+        flat[:n] = p.reshape(-1, 2)
+        map_x = np.ascontiguousarray(flat[:, 0].reshape(-1, REMAP_COLUMNS))
+        map_y = np.ascontiguousarray(flat[:, 1].reshape(-1, REMAP_COLUMNS))
+        total = cv2.remap(self.weight, map_x, map_y, cv2.INTER_LINEAR).reshape(-1)[:n]
+        points = cv2.remap(self.xyz, map_x, map_y, cv2.INTER_LINEAR).reshape(-1, 3)[:n]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return (points.astype(np.float64) / total[:, None]).reshape(*shape, 3)
 
 
 def _chord_deviation(ends: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -237,7 +248,8 @@ def _cut_triangles(
     Per triangle the polygon is its surface vertices and edge vertices in cyclic order (convex,
     as the triangle clipped at the outline with points added on its sides); it is fanned from
     its first edge vertex that lies between two surface vertices (a fold point), else from its
-    first vertex, so no fan triangle has all three corners on one side of the triangle."""
+    first vertex, so that no fan triangle is degenerate (corners all on one side of the grid
+    triangle) and the fold points of a triangle are joined by an edge."""
     tri, tri_edges = grid
     vf = valid[tri]  # (t, 3)
     ep = point_id[tri_edges]  # (t, 3)

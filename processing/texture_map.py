@@ -11,7 +11,7 @@ Antialiasing: where an output pixel spans more than one source pixel (scale rati
 the largest singular value of the map's Jacobian), the source is taken from a Gaussian pyramid
 (``cv2.pyrDown`` octaves) and the two octaves around log2(rho) are blended per pixel
 (trilinear mipmapping), so detail finer than the output's sampling averages out instead of
-aliasing. Where the output is finer than the source it is a plain bicubic resampling.
+aliasing. Where the output is finer than the source it is a plain bilinear resampling.
 Output pixels whose centre is not inside the flat mesh are white with alpha 0.
 """
 
@@ -54,6 +54,9 @@ def warp_to_flat(
 ) -> FlatImage:
     """The still image resampled on the flat page at ``dpi`` (Paper Sec. 4.3)."""
     uv = np.asarray(uv_mm, dtype=np.float64)
+    if image.shape != (camera.height, camera.width, 3):
+        raise InputError("image", f"expected ({camera.height}, {camera.width}, 3) RGB for the "
+                         f"still camera, got {image.shape}")
     if uv.shape != (len(mesh.vertices), 2) or not np.isfinite(uv).all():
         raise InputError("flat map", "uv_mm must be finite, one (u, v) per mesh vertex")
     if not dpi > 0:
@@ -83,13 +86,11 @@ def _source_at_nodes(
     """Source pixel (x, y) at every lattice node (ny, nx, 2): the 3D point interpolated in the
     node's flat triangle, projected; and whether the node lies on the mesh (ny, nx). Nodes off
     the mesh use the affine extension of the triangle of their nearest on-mesh node, so that
-    output pixels near the outline interpolate between consistent values."""
+    output pixels near the outline interpolate between consistent values; nodes farther than
+    ``EXTENSION_NODES`` from the mesh serve no output pixel on it and are left at 0."""
     node_pix = lattice.node_pixels()
     ny, nx = lattice.shape
-    s = lattice.step
-    # node (j, i) sits at output pixel ((i - 0.5) s - 0.5, ...), so node = (pixel + 0.5) / s + 0.5
-    in_nodes = (corners + 0.5) / s + 0.5
-    index, tri, _ = rasterize_triangles(in_nodes, mesh.faces, nx, ny)
+    index, tri, _ = rasterize_triangles(lattice.to_nodes(corners), mesh.faces, nx, ny)
     node_tri = np.full(ny * nx, -1, dtype=np.int64)
     node_tri[index] = tri
     missing = node_tri.reshape(ny, nx) < 0
@@ -140,7 +141,7 @@ def _resample(
     lattice: NodeLattice,
 ) -> np.ndarray:
     """The image (h, w, C) float32 at the source map; ``octave`` (ny, nx) is log2 of the scale
-    ratio at the lattice nodes: 0 resamples the image itself (bicubic), larger values blend
+    ratio at the lattice nodes: 0 resamples the image itself (bilinear), larger values blend
     the two Gaussian-pyramid octaves around it."""
     top = int(np.ceil(octave.max()))
     if top == 0:
@@ -161,10 +162,11 @@ def _resample(
 
 
 def _remap(source: np.ndarray, map_x: np.ndarray, map_y: np.ndarray) -> np.ndarray:
-    """Bicubic resampling; OpenCV resamples at 1/32 pixel, so the maps are converted to its
-    fixed-point form first, which is faster for the same result."""
+    """Bilinear resampling (three times faster than bicubic here and as exact in position);
+    OpenCV resamples at 1/32 pixel, so the maps are converted to its fixed-point form first,
+    which is faster for the same result."""
     fixed, fraction = cv2.convertMaps(map_x, map_y, cv2.CV_16SC2)
-    out = cv2.remap(source, fixed, fraction, cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)
+    out = cv2.remap(source, fixed, fraction, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     return out.reshape(*map_x.shape, source.shape[2])
 
 

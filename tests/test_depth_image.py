@@ -206,3 +206,13 @@ def test_rasterised_pixels_are_the_centres_inside(coords):
 def test_bad_input_is_an_input_error(points, faces):
     with pytest.raises(InputError):
         build_depth_image(points, faces, still_camera())
+
+
+def test_points_outside_the_view_are_ignored():
+    camera = still_camera()
+    uv = grid_uv()
+    inside = build_depth_image(tilted_plane(uv), None, camera)
+    far = tilted_plane(uv) + np.array([400.0, 0.0, 0.0])  # the same page far outside the view
+    both = build_depth_image(np.concatenate([tilted_plane(uv), far]), None, camera)
+    np.testing.assert_array_equal(both.mask, inside.mask)
+    np.testing.assert_allclose(both.xyz[both.mask], inside.xyz[inside.mask], atol=1e-5)
