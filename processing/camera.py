@@ -14,7 +14,7 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Camera:
-    """Intrinsics ``K`` (3x3), distortion ``dist``, pose ``R`` (3x3), ``t`` (3,), ``size`` (w, h)."""
+    """Intrinsics ``K`` (3x3), distortion ``dist``, pose ``R`` (3x3) and ``t``, ``size`` (w, h)."""
 
     K: np.ndarray
     dist: np.ndarray

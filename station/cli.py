@@ -12,6 +12,7 @@ from processing.errors import InputError
 from processing.pipeline import DEFAULT_DPI, DEFAULT_MESH_SPACING_PX, RestoreOptions
 from processing.shading import ShadingOptions
 from station import __version__
+from station.calibrate_command import add_calibrate_parser, run_calibrate
 from station.process_command import run_process
 
 
@@ -81,6 +82,8 @@ def build_parser() -> argparse.ArgumentParser:
     demo = commands.add_parser("demo", help="simulate a scan and restore it")
     demo.add_argument("-o", "--output", type=Path, required=True, help="demo directory")
     demo.add_argument("--scene", default="map-folds", help="catalogue scene name")
+
+    add_calibrate_parser(commands)
     return parser
 
 
@@ -100,6 +103,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             from station.demo_command import run_demo
 
             run_demo(args.output, args.scene)
+        elif args.command == "calibrate":
+            print(json.dumps(run_calibrate(args)))
     except InputError as exc:
         print(f"station: {exc}", file=sys.stderr)
         return 2

@@ -1,0 +1,113 @@
+"""Rigid motions, board poses and triangulation for calibrated cameras (x_cam = R X + t)."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+from scipy.optimize import least_squares
+
+from processing.camera import Camera, camera_from_arrays
+
+# The table frame of a board lying printed side up: x along the board's columns, y against its
+# rows and z up out of the table (the board frame's z points into the board).
+TABLE_FROM_BOARD = np.diag([1.0, -1.0, -1.0])
+
+
+def rotation_from_rvec(rvec: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a Rodrigues vector."""
+    return cv2.Rodrigues(np.asarray(rvec, dtype=np.float64).reshape(3))[0]
+
+
+def rvec_from_rotation(R: np.ndarray) -> np.ndarray:
+    """Rodrigues vector (3,) of a rotation matrix."""
+    return cv2.Rodrigues(np.asarray(R, dtype=np.float64))[0].ravel()
+
+
+def rotation_angle_deg(R: np.ndarray) -> float:
+    """Angle of a rotation matrix, degrees."""
+    cos_angle = np.clip(0.5 * (np.trace(R) - 1.0), -1.0, 1.0)
+    return math.degrees(math.acos(cos_angle))
+
+
+def in_frame(camera: Camera, R: np.ndarray, t: np.ndarray) -> Camera:
+    """The same camera with world points given in a new frame: X_old = R @ X_new + t."""
+    return camera_from_arrays(camera.K, camera.dist, camera.R @ R, camera.R @ t + camera.t,
+                              camera.size)
+
+
+def board_in_world(board_points: np.ndarray, R_wb: np.ndarray, t_wb: np.ndarray) -> np.ndarray:
+    """Board-frame points (n, 3) in the world frame: X_w = R_wb @ X_b + t_wb."""
+    return np.asarray(board_points, dtype=np.float64) @ R_wb.T + t_wb
+
+
+def board_pose_in_camera(camera: Camera, board_points: np.ndarray,
+                         pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Camera-from-board (R, t) of a planar board seen by one calibrated camera."""
+    ok, rvec, tvec = cv2.solvePnP(np.ascontiguousarray(board_points, dtype=np.float64),
+                                  np.ascontiguousarray(pixels, dtype=np.float64),
+                                  camera.K, camera.dist, flags=cv2.SOLVEPNP_IPPE)
+    if not ok:
+        raise ValueError("solvePnP found no board pose")
+    rvec, tvec = cv2.solvePnPRefineLM(np.ascontiguousarray(board_points, dtype=np.float64),
+                                      np.ascontiguousarray(pixels, dtype=np.float64),
+                                      camera.K, camera.dist, rvec, tvec)
+    return rotation_from_rvec(rvec), tvec.ravel()
+
+
+def board_pose_in_world(
+    observations: list[tuple[Camera, np.ndarray, np.ndarray]]
+) -> tuple[np.ndarray, np.ndarray]:
+    """World-from-board (R, t) minimising the reprojection error in all cameras at once.
+
+    ``observations``: (camera, board-frame points (n, 3), pixels (n, 2)) per camera; the first
+    camera's PnP pose starts the least-squares solve.
+    """
+    first, points, pixels = observations[0]
+    R_cb, t_cb = board_pose_in_camera(first, points, pixels)
+    R0 = first.R.T @ R_cb
+    t0 = first.R.T @ (t_cb - first.t)
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        R = rotation_from_rvec(x[:3])
+        return np.concatenate([(cam.project(board_in_world(obj, R, x[3:])) - pix).ravel()
+                               for cam, obj, pix in observations])
+
+    solution = least_squares(residuals, np.concatenate([rvec_from_rotation(R0), t0]),
+                             method="lm", xtol=1e-12, ftol=1e-12)
+    return rotation_from_rvec(solution.x[:3]), solution.x[3:]
+
+
+def triangulate(left: Camera, right: Camera, left_pixels: np.ndarray,
+                right_pixels: np.ndarray) -> np.ndarray:
+    """World points (n, 3) seen at corresponding distorted pixels of two cameras (linear
+    triangulation on undistorted normalised coordinates)."""
+    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12)
+    norm = [cv2.undistortPoints(np.ascontiguousarray(p, dtype=np.float64).reshape(-1, 1, 2),
+                                cam.K, cam.dist, criteria=criteria).reshape(-1, 2).T
+            for cam, p in ((left, left_pixels), (right, right_pixels))]
+    P = [np.hstack([cam.R, cam.t.reshape(3, 1)]) for cam in (left, right)]
+    homogeneous = cv2.triangulatePoints(P[0], P[1], norm[0], norm[1])
+    return (homogeneous[:3] / homogeneous[3]).T
+
+
+def baseline_mm(left: Camera, right: Camera) -> float:
+    """Distance between the optical centres of two cameras."""
+    return float(np.linalg.norm(right.center - left.center))
+
+
+def relative_pose(left: Camera, right: Camera) -> tuple[np.ndarray, np.ndarray]:
+    """Right-from-left rotation and translation (x_right = R @ x_left + t)."""
+    R = right.R @ left.R.T
+    return R, right.t - R @ left.t
+
+
+def stereo_rectification(left: Camera, right: Camera) -> tuple[np.ndarray, ...]:
+    """R1, R2, P1, P2, Q of ``cv2.stereoRectify`` for the pair (zero disparity at infinity,
+    OpenCV's default scaling of the rectified images)."""
+    R, t = relative_pose(left, right)
+    R1, R2, P1, P2, Q, _, _ = cv2.stereoRectify(left.K, left.dist, right.K, right.dist,
+                                                left.size, R, t.reshape(3, 1),
+                                                flags=cv2.CALIB_ZERO_DISPARITY)
+    return R1, R2, P1, P2, Q

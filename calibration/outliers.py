@@ -1,0 +1,29 @@
+"""Outlier views: a view whose own reprojection error stands out from the others.
+
+A view is an outlier when its RMS exceeds both OUTLIER_FACTOR times the median over the views
+and OUTLIER_FLOOR_PX (so that a set of uniformly excellent views loses none). Calibration steps
+drop the worst outlier, recalibrate, and repeat while enough views remain.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+OUTLIER_FACTOR = 3.0
+OUTLIER_FLOOR_PX = 0.5
+
+
+def worst_outlier(errors: np.ndarray, keep_at_least: int) -> tuple[int, float] | None:
+    """Index of the view to drop and the limit it exceeds, or None (no outlier, or no more than
+    ``keep_at_least`` views left)."""
+    errors = np.asarray(errors, dtype=np.float64).ravel()
+    if len(errors) <= keep_at_least:
+        return None
+    worst = int(np.argmax(errors))
+    limit = max(OUTLIER_FACTOR * float(np.median(errors)), OUTLIER_FLOOR_PX)
+    return (worst, limit) if errors[worst] > limit else None
+
+
+def outlier_reason(what: str, error: float, limit: float) -> str:
+    """The rejection reason of an outlier view."""
+    return f"{what} {error:.2f} px is an outlier (limit {limit:.2f} px)"
