@@ -27,7 +27,7 @@ from sim.scenes import FIG8_SCENES, make_scene
 from station.process_command import run_process
 
 TITLE = "Geometric correction (paper Fig. 8): corner error after projective alignment"
-SPACING_SWEEP = (8.0, 12.0, 16.0, 24.0, 32.0)
+SPACING_SWEEP = (8.0, 16.0, 24.0, 32.0)
 SWEEP_SCENES = ("checker-folds", "checker-curl")
 TARGET_NATIVE_PX = 0.25
 

@@ -21,7 +21,7 @@ from processing.meshing import mesh_from_depth_image
 from processing.shading import ShadingOptions, correct_shading
 from processing.texture_map import warp_to_flat
 
-DEFAULT_MESH_SPACING_PX = 16.0
+DEFAULT_MESH_SPACING_PX = 24.0
 DEFAULT_DPI = 400.0
 
 
