@@ -1,27 +1,33 @@
-"""3D-guided shading correction of the still image, paper Sec. 5, plus a smooth lighting model.
+"""3D-guided shading correction of the still image: paper Sec. 5, plus a smooth lighting model.
 
-Pipeline on the luminance Y of YUV (Sec. 5), in the log domain where the intrinsic model I = L R
-(Eq. 4) is additive:
+Works on the luminance Y of YUV (Sec. 5), in the log domain, where the intrinsic image model
+I = L R (Eq. 4) is additive:
 
-1. creases of the depth image (normal discontinuities) and Canny edges of the RGB image; the RGB
-   edges within ``coincidence_mm`` of a crease are illumination pixels (Sec. 5.1), widened by
-   ``zero_radius_px`` to cover the blur of the shading step;
-2. bleed correction (Sec. 5.3): illumination pixels whose RGB gradient direction differs from the
-   crease's by more than ``bleed_angle_deg`` keep the component of their gradient along the crease
-   (the content edge crossing it) and lose the component across it (the shading step);
-3. smooth lighting model (beyond the paper): log shading fitted from the geometry
-   (:mod:`processing.shading.lighting_model`) with crease-sharpened normals, normalised so that the
-   brightest-lit paper keeps its value, and divided out. Illumination pixels where the model
-   predicts no shading step (less than ``min_step``, e.g. even lighting) are left alone;
-4. Poisson reintegration (Sec. 5.2, Eq. 5-6) of the gradient of the (model-corrected) log
-   luminance, zeroed at the illumination pixels, Dirichlet boundary = the (model-corrected) input.
-   With the model, the solution is also held to the model-corrected luminance with a screening
-   length ``screening_mm``, so that the zeroed gradients are reintegrated locally instead of
-   spreading their residual over the whole page.
+1. Illumination pixels (Sec. 5.1): Canny edges of the RGB image that lie within
+   ``coincidence_mm`` of a crease of the depth image (a normal discontinuity,
+   :mod:`processing.shading.creases`).
+2. Bleed correction (Sec. 5.3): at illumination pixels whose RGB gradient direction differs from
+   the crease's by more than ``bleed_angle_deg`` a content edge crosses the crease; there only the
+   gradient's component across the crease (the shading step) is removed, the component along it
+   (the content edge) is kept, where the paper restores the whole gradient.
+3. Smooth lighting model (beyond the paper, which cannot remove smooth shading):
+   :mod:`processing.shading.lighting_model` fits log shading to the geometry, normalised so that
+   the brightest-lit paper keeps its value, with its fold steps placed on the illumination pixels
+   (:mod:`processing.shading.step_alignment`), and divides it out. It is not applied when it does
+   not explain at least ``min_explained`` of the luminance changes it was fitted to (reflectance
+   then, not shading), so evenly lit pages are left alone. With the model, an illumination pixel
+   is kept only where the image's step across the crease matches the modelled one (within
+   ``step_tolerance``, at least ``min_step``), which rejects content edges that merely run close
+   to a crease.
+4. Poisson reintegration (Sec. 5.2, Eq. 5 and 6) of the gradient of the (model-corrected) log
+   luminance, zeroed at the illumination pixels (widened by ``zero_radius_px``), with Dirichlet
+   boundary = the (model-corrected) input. With the model, the solution is also held to the
+   model-corrected luminance with a screening length ``screening_mm``, so that what the zeroing
+   removes stays local instead of spreading over the page.
 
-The corrected luminance is recombined with the chrominance: the original UV as in the paper, or
-UV scaled by the same gain, which keeps the chromaticity under white light. Pixels without surface
-keep their input values.
+The corrected luminance is recombined with the chrominance: the original UV as in the paper
+(``chroma="original"``), or UV scaled by the same gain (``"scaled"``), which keeps each pixel's
+chromaticity under white light. Pixels without surface keep their input values.
 """
 
 from __future__ import annotations
@@ -49,29 +55,31 @@ from processing.shading.lighting_model import LUMINANCE_FLOOR, smooth_shading
 from processing.shading.normals import surface_geometry
 from processing.shading.poisson import forward_gradient, reintegrate
 
-# half the span (image pixels) over which a step across a crease is measured: wider than the
-# antialiasing blur of a sharp step, narrower than the content next to it
+MIN_SURFACE_PIXELS = 64
+# Half the span (image pixels) over which a step across a crease is measured: wider than the
+# antialiasing blur of a sharp step, narrower than the content next to it.
 STEP_HALF_SPAN_PX = 2.0
 
 
 @dataclass(frozen=True)
 class ShadingOptions:
-    """Switches and parameters of :func:`correct_shading`."""
+    """Switches and parameters of :func:`correct_shading` (defaults chosen by measurement on the
+    simulated Fig. 9 scenes)."""
 
     edges: bool = True  # zero the gradient at illumination edges and reintegrate (Sec. 5.1-5.2)
     bleed: bool = True  # bleed correction (Sec. 5.3)
-    smooth: bool = True  # divide out the fitted smooth lighting model
+    smooth: bool = True  # fit and divide out the smooth lighting model
     canny_low: float = 0.02  # Canny hysteresis thresholds, as the step of a sharp edge (0..1)
     canny_high: float = 0.06
     normal_sigma_mm: float = 1.5  # smoothing of the depth image before taking normals
     crease_min_angle_deg: float = 5.0  # smallest fold angle detected as a crease
-    coincidence_mm: float = 0.4  # RGB edge to crease distance for an illumination pixel
-    zero_radius_px: int = 1  # illumination pixels widened by this many pixels
-    bleed_angle_deg: float = 30.0
-    step_tolerance: float = 0.3
-    min_step: float = 0.03  # smallest modelled log-shading step at a crease to zero (smooth on)
-    min_explained: float = 0.5  # the smooth model is used only if it explains this much
-    screening_mm: float = 5.0  # attachment length to the model-corrected image (smooth on)
+    coincidence_mm: float = 0.4  # largest RGB-edge-to-crease distance of an illumination pixel
+    zero_radius_px: int = 1  # illumination pixels widened by this many pixels before zeroing
+    bleed_angle_deg: float = 30.0  # Sec. 5.3
+    min_explained: float = 0.5  # the model is used only if it explains this share of changes
+    step_tolerance: float = 0.3  # relative mismatch allowed between image and model step
+    min_step: float = 0.03  # smallest modelled log-shading step at a crease worth zeroing
+    screening_mm: float = 5.0  # attachment length to the model-corrected image
     chroma: Literal["original", "scaled"] = "scaled"
 
 
@@ -81,7 +89,7 @@ class ShadingResult:
 
     image: np.ndarray  # (H,W,3) float32 in [0,1]
     illumination_edges: np.ndarray  # (H,W) bool, pixels whose gradient was zeroed
-    bleed_restored: np.ndarray  # (H,W) bool, illumination pixels keeping their content gradient
+    bleed_restored: np.ndarray  # (H,W) bool, illumination pixels that kept their content gradient
     shading: np.ndarray | None  # (H,W) float32 smooth shading estimate (1 = brightest paper)
 
 
@@ -115,32 +123,52 @@ def _along_crease(
     return along * tx, along * ty
 
 
+def _reintegrated_log_luminance(
+    corrected: np.ndarray,
+    illumination: np.ndarray,
+    bleed: np.ndarray,
+    crease_orientation: np.ndarray,
+    screening: float,
+) -> np.ndarray:
+    """Eq. 5-6 on the log luminance: zero the gradient at illumination pixels, keep only the
+    along-crease part at bleed pixels, reintegrate with ``corrected`` as the boundary."""
+    gx, gy = forward_gradient(corrected)
+    along_x, along_y = _along_crease(gx, gy, bleed, crease_orientation)
+    zero_x, zero_y = _touching_edges(illumination)
+    gx[zero_x] = 0.0
+    gy[zero_y] = 0.0
+    gx[bleed] = along_x
+    gy[bleed] = along_y
+    return reintegrate(corrected, gx, gy, screening)
+
+
 def correct_shading(
     image: np.ndarray, depth: DepthImage, options: ShadingOptions | None = None
 ) -> ShadingResult:
-    """Remove shading from the still image using the document's geometry (see module docs)."""
+    """Remove shading from the still image using the document's geometry (module docstring)."""
     options = options or ShadingOptions()
     image = np.asarray(image, np.float32)
     _check_inputs(image, depth)
-    mask = np.asarray(depth.mask, bool)
+    mask = np.asarray(depth.mask, bool) & np.isfinite(depth.xyz[..., 2])
     h, w = mask.shape
     nothing = np.zeros((h, w), bool)
-    if not (options.edges or options.smooth) or mask.sum() < 16:
-        return ShadingResult(image.copy(), nothing, nothing.copy(), None)
+    unchanged = ShadingResult(image.copy(), nothing, nothing.copy(), None)
+    if not (options.edges or options.smooth) or mask.sum() < MIN_SURFACE_PIXELS:
+        return unchanged
+    geometry = surface_geometry(depth.xyz, mask, options.normal_sigma_mm)
+    if not np.isfinite(geometry.pitch_mm):
+        return unchanged
 
     yuv = rgb_to_yuv(image)
     log_y = np.log(np.maximum(yuv[..., 0], LUMINANCE_FLOOR))
-
-    sigma = options.normal_sigma_mm
-    geometry = surface_geometry(depth.xyz, mask, sigma)
-    creases = detect_creases(geometry, sigma, options.crease_min_angle_deg)
+    creases = detect_creases(geometry, options.crease_min_angle_deg)
     dist_working = crease_distance(creases)
     pitch_mm = geometry.pitch_mm * dist_working.shape[1] / w
     dist_px = full_resolution_distance(dist_working, (h, w))
+    crease_orientation = cv2.resize(creases.orientation, (w, h), interpolation=cv2.INTER_NEAREST)
 
     edges = rgb_edges(image, options.canny_low, options.canny_high) & mask
     near = illumination_pixels(edges, dist_px, options.coincidence_mm / pitch_mm)
-    crease_orientation = cv2.resize(creases.orientation, (w, h), interpolation=cv2.INTER_NEAREST)
     candidates = dilate(near, options.zero_radius_px) & mask
     bleed = nothing.copy()
     if options.bleed:
@@ -166,7 +194,7 @@ def correct_shading(
             options.min_explained,
         )
         log_shading[~mask] = 0.0
-        shading = np.exp(log_shading).astype(np.float32)
+        shading = np.exp(log_shading)
         near = matching_modelled_step(
             near,
             log_y,
@@ -179,28 +207,24 @@ def correct_shading(
         candidates = dilate(near, options.zero_radius_px) & mask
         bleed &= candidates
 
-    if not options.edges:
-        gain = np.exp(-log_shading)
-        illumination = nothing
-        bleed = nothing.copy()
-    else:
+    if options.edges:
         illumination = candidates & ~bleed
-        corrected = log_y - log_shading
-        gx, gy = forward_gradient(corrected)
-        along_x, along_y = _along_crease(gx, gy, bleed, crease_orientation)
-        zero_x, zero_y = _touching_edges(illumination)
-        gx[zero_x] = 0.0
-        gy[zero_y] = 0.0
-        gx[bleed] = along_x
-        gy[bleed] = along_y
         screening = (pitch_mm / options.screening_mm) ** 2 if options.smooth else 0.0
-        gain = np.exp(reintegrate(corrected, gx, gy, screening) - log_y)
+        corrected = log_y - log_shading
+        log_gain = _reintegrated_log_luminance(
+            corrected, illumination, bleed, crease_orientation, screening
+        )
+        log_gain -= log_y
+    else:
+        illumination, bleed = nothing, nothing.copy()
+        log_gain = -log_shading
+    gain = np.exp(log_gain)
 
-    out = yuv.copy()
-    out[..., 0] *= gain
+    yuv[..., 0] *= gain
     if options.chroma == "scaled":
-        out[..., 1:] *= gain[..., None]
-    rgb = yuv_to_rgb(out)
+        yuv[..., 1] *= gain
+        yuv[..., 2] *= gain
+    rgb = yuv_to_rgb(yuv)
     np.clip(rgb, 0.0, 1.0, out=rgb)
     rgb[~mask] = image[~mask]
-    return ShadingResult(rgb.astype(np.float32), illumination, bleed, shading)
+    return ShadingResult(rgb, illumination, bleed, shading)

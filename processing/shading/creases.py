@@ -2,8 +2,8 @@
 
 A sharp fold is a discontinuity of the normal, not of depth (a depth step in the interpolated depth
 image shows as a steep ramp with a crease at each end). After smoothing at scale ``sigma`` a normal
-jump of angle ``theta`` becomes a peak of the normal's rate of change of height
-``theta / (sigma sqrt(2 pi))``, whereas smooth bending (a curl) has a rate that varies slowly. The
+jump of angle ``theta`` becomes a peak of height ``theta / (sigma sqrt(2 pi))`` in the normal's
+rate of change, whereas smooth bending (a curl) has a rate that varies slowly. The
 crease strength is the fine-scale rate minus the rate after smoothing three times wider (a top-hat
 that removes smooth bending), thinned to ridge lines by non-maximum suppression across the crease
 (as in Canny) and thresholded in terms of the smallest fold angle to detect.
@@ -27,7 +27,6 @@ class Creases:
     """Crease ridges on the working grid of a :class:`SurfaceGeometry`."""
 
     ridge: np.ndarray  # (h,w) bool, one-pixel-wide crease lines
-    strength: np.ndarray  # (h,w) float32 top-hat rate of normal change, rad/mm
     orientation: np.ndarray  # (h,w) float32 angle of the across-crease direction, rad
 
 
@@ -47,11 +46,12 @@ def _non_maximum_suppression(strength: np.ndarray, orientation: np.ndarray) -> n
     return (strength >= ahead) & (strength >= behind)
 
 
-def detect_creases(geometry: SurfaceGeometry, sigma_mm: float, min_angle_deg: float) -> Creases:
+def detect_creases(geometry: SurfaceGeometry, min_angle_deg: float) -> Creases:
     """Crease ridges of the smoothed surface: top-hat normal-change rate, non-maximum suppressed,
     above the peak of a fold of ``min_angle_deg``; pixels within two working pixels of the edge of
     the surface are not examined (one-sided smoothing there)."""
     valid = geometry.valid
+    sigma_mm = geometry.sigma_mm
     fine, orientation = normal_variation(geometry.normals, geometry.pitch_mm)
     coarse_sigma_px = (COARSE_SCALE - 1.0) * sigma_mm / geometry.pitch_mm
     wide = masked_gaussian(geometry.normals, valid.astype(np.float32), coarse_sigma_px)
@@ -61,7 +61,7 @@ def detect_creases(geometry: SurfaceGeometry, sigma_mm: float, min_angle_deg: fl
     strength = np.where(inner, fine - coarse, 0.0).astype(np.float32)
     ridge = _non_maximum_suppression(strength, orientation)
     ridge &= strength > crease_threshold(min_angle_deg, sigma_mm)
-    return Creases(ridge, strength, orientation)
+    return Creases(ridge, orientation)
 
 
 def crease_distance(creases: Creases) -> np.ndarray:

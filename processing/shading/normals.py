@@ -17,14 +17,13 @@ import numpy as np
 
 @dataclass(frozen=True)
 class SurfaceGeometry:
-    """Smoothed geometry on the working grid (``h, w`` = image size / ``factor``)."""
+    """Smoothed geometry of the depth image on the working grid (h, w)."""
 
     xyz: np.ndarray  # (h,w,3) float32 world mm, smoothed
     normals: np.ndarray  # (h,w,3) float32 unit normals, zero where not valid
     valid: np.ndarray  # (h,w) bool
     pitch_mm: float  # surface distance between neighbouring working-grid pixels
     sigma_mm: float  # smoothing scale of ``xyz``
-    image_shape: tuple[int, int]  # (H, W) of the depth image
 
 
 def surface_pitch_mm(xyz: np.ndarray, mask: np.ndarray, stride: int = 8) -> float:
@@ -84,9 +83,7 @@ def surface_geometry(
     sigma_w = sigma_mm / pitch_w
     smooth = masked_gaussian(xyz_w, covered.astype(np.float32), sigma_w)
     normals = unit_normals(smooth, covered)
-    return SurfaceGeometry(
-        smooth.astype(np.float32), normals, covered, pitch_w, sigma_mm, (h_full, w_full)
-    )
+    return SurfaceGeometry(smooth.astype(np.float32), normals, covered, pitch_w, sigma_mm)
 
 
 def normal_variation(normals: np.ndarray, pitch_mm: float) -> tuple[np.ndarray, np.ndarray]:

@@ -31,13 +31,11 @@ def backward_divergence(gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
     """Backward-difference divergence of a forward-difference field, the negative adjoint of
     :func:`forward_gradient` (the last column of ``gx`` and last row of ``gy`` are ignored)."""
     div = np.empty_like(gx)
-    div[:, 0] = gx[:, 0]
-    np.subtract(gx[:, 1:-1], gx[:, :-2], out=div[:, 1:-1])
-    div[:, -1] = -gx[:, -2]
-    div[0] += gy[0]
-    div[1:-1] += gy[1:-1]
-    div[1:-1] -= gy[:-2]
-    div[-1] -= gy[-2]
+    div[:, :-1] = gx[:, :-1]
+    div[:, -1] = 0.0
+    div[:, 1:] -= gx[:, :-1]
+    div[:-1] += gy[:-1]
+    div[1:] -= gy[:-1]
     return div
 
 

@@ -32,6 +32,7 @@ def align_steps_to_edges(
     dist, labels = cv2.distanceTransformWithLabels(
         (~edge_pixels).astype(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL
     )
+    # with DIST_LABEL_PIXEL the k-th zero pixel in raster order has label k + 1
     er, ec = np.nonzero(edge_pixels)
     pr, pc = np.nonzero(dist <= reach_px)
     nearest = labels[pr, pc] - 1

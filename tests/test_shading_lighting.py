@@ -1,0 +1,86 @@
+"""The smooth lighting model (beyond paper Sec. 5): removes smooth shading, harmless without it."""
+
+from __future__ import annotations
+
+import numpy as np
+from test_shading_scenes import (
+    directional,
+    even,
+    flat,
+    fold,
+    make_scene,
+    near_light,
+    psnr,
+    stripes,
+    texture,
+)
+
+from processing.shading import ShadingOptions, correct_shading
+
+
+def photo(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Photo-like content: smooth colour variations at 5-15 mm with soft blobs, no sharp edges.
+    (Reflectance varying at the scale of the whole page is indistinguishable from shading.)"""
+    rng = np.random.default_rng(3)
+    out = np.full((*x.shape, 3), 0.55)
+    for _ in range(4):
+        k = 2 * np.pi / rng.uniform(5.0, 15.0)
+        t = rng.uniform(0, np.pi)
+        wave = np.sin(k * (x * np.cos(t) + y * np.sin(t)) + rng.uniform(0, 6.3))
+        out += 0.06 * wave[..., None] * rng.uniform(0.5, 1.5, 3)
+    for cx, cy, col in [(-10.0, 8.0, (0.3, 0.2, 0.6)), (12.0, -9.0, (0.8, 0.6, 0.2))]:
+        w = np.exp(-((x - cx) ** 2 + (y - cy) ** 2) / 30.0)[..., None]
+        out = out * (1 - w) + w * np.array(col)
+    return out
+
+
+def test_near_light_falloff_on_a_flat_textured_sheet_is_removed() -> None:
+    scene = make_scene(flat, texture, near_light)
+    mask = scene.depth.mask
+    result = correct_shading(scene.image, scene.depth, ShadingOptions())
+    before = psnr(scene.image, scene.control, mask)
+    assert psnr(result.image, scene.control, mask) > before + 20.0
+    assert result.shading is not None
+    assert result.shading[mask].max() <= 1.05
+    assert not result.illumination_edges.any()  # nothing sharp to remove on a flat sheet
+
+
+def test_shading_estimate_follows_the_true_falloff() -> None:
+    scene = make_scene(flat, texture, near_light)
+    mask = scene.depth.mask
+    shading = correct_shading(scene.image, scene.depth, ShadingOptions()).shading
+    true = scene.image[mask].sum(-1) / scene.control[mask].sum(-1)
+    ratio = shading[mask] / true
+    assert ratio.std() / ratio.mean() < 0.01
+
+
+def test_evenly_lit_sheets_are_left_as_they_are() -> None:
+    rng = np.random.default_rng(4)
+    for height, albedo in [(flat, texture), (flat, photo), (fold, photo), (fold, stripes)]:
+        scene = make_scene(height, albedo, even)
+        noisy = np.clip(scene.image + rng.normal(0, 0.005, scene.image.shape), 0, 1)
+        noisy = noisy.astype(np.float32)
+        mask = scene.depth.mask
+        out = correct_shading(noisy, scene.depth, ShadingOptions()).image
+        assert psnr(out, scene.control, mask) > psnr(noisy, scene.control, mask) - 0.1
+
+
+def test_smooth_model_alone_removes_most_of_a_fold_step() -> None:
+    scene = make_scene(fold, texture, directional)
+    mask = scene.depth.mask
+    out = correct_shading(scene.image, scene.depth, ShadingOptions(edges=False)).image
+    assert psnr(out, scene.control, mask) > psnr(scene.image, scene.control, mask) + 12.0
+
+
+def test_modelled_step_is_moved_onto_the_illumination_edge() -> None:
+    from processing.shading.step_alignment import align_steps_to_edges
+
+    working = np.zeros((20, 40), np.float32)
+    working[:, 21:] = -0.3
+    working[:, 20] = -0.15  # a step blurred over one working pixel, around image column 82
+    edge = np.zeros((80, 160), bool)
+    edge[:, 77] = True  # Canny marks the image's own step at column 77
+    across = np.zeros((80, 160), np.float32)  # crease normal along +column
+    full = align_steps_to_edges(working, edge, across, reach_px=12.0)
+    np.testing.assert_allclose(full[:, 40:77], 0.0, atol=1e-6)
+    np.testing.assert_allclose(full[:, 78:120], -0.3, atol=1e-6)
