@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -11,6 +10,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
 
 from processing.camera import Camera, camera_from_arrays
 from processing.errors import InputError
+from processing.json_input import read_json_file
 
 CALIBRATION_FORMAT = "scanstation-calibration/1"
 DIST_LENGTHS = (4, 5, 8, 12, 14)
@@ -93,14 +93,7 @@ def _first_error(error: ValidationError) -> str:
 def load_calibration(path: Path, required: tuple[str, ...] = ()) -> dict[str, Camera]:
     """Load calibration.json; raise InputError naming the file and the first problem."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise InputError(path, f"cannot read: {exc.strerror or exc}") from None
-    try:
-        document = json.loads(text, parse_constant=_reject_constant)
-    except ValueError as exc:
-        raise InputError(path, f"malformed JSON: {exc}") from None
+    document = read_json_file(path)
     try:
         model = CalibrationModel.model_validate(document)
     except ValidationError as exc:
@@ -109,10 +102,6 @@ def load_calibration(path: Path, required: tuple[str, ...] = ()) -> dict[str, Ca
     if missing:
         raise InputError(path, f"cameras.{missing[0]} is required")
     return {name: cam.to_camera() for name, cam in model.cameras.items()}
-
-
-def _reject_constant(name: str) -> float:
-    raise ValueError(f"non-finite number {name}")
 
 
 def camera_to_dict(camera: Camera) -> dict[str, object]:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -15,6 +14,7 @@ import trimesh
 from calibration.calibration_file import load_calibration
 from processing.camera import Camera
 from processing.errors import InputError
+from processing.json_input import read_json_file
 
 SCAN_FORMAT = "scanstation-scan/1"
 STILL_NAMES = ("still.tif", "still.tiff", "still.png")
@@ -40,20 +40,9 @@ class ScanBundle:
         return 16 if self.still.dtype == np.uint16 else 8
 
 
-def _reject_constant(name: str) -> float:
-    raise ValueError(f"non-finite number {name}")
-
-
 def load_scan_json(path: Path) -> dict[str, Any]:
     """Read scan.json and check its format string and required fields."""
-    try:
-        document = json.loads(path.read_text(), parse_constant=_reject_constant)
-    except FileNotFoundError:
-        raise InputError(path, "missing") from None
-    except OSError as exc:
-        raise InputError(path, f"cannot read: {exc.strerror or exc}") from None
-    except ValueError as exc:
-        raise InputError(path, f"malformed JSON: {exc}") from None
+    document = read_json_file(path)
     if not isinstance(document, dict):
         raise InputError(path, "must hold a JSON object")
     if document.get("format") != SCAN_FORMAT:
@@ -127,10 +116,7 @@ def load_bundle(bundle_dir: Path) -> ScanBundle:
     if not bundle_dir.is_dir():
         raise InputError(bundle_dir, "not a directory")
     scan = load_scan_json(bundle_dir / "scan.json")
-    calibration_path = bundle_dir / "calibration.json"
-    if not calibration_path.exists():
-        raise InputError(calibration_path, "missing")
-    cameras = load_calibration(calibration_path, required=("still",))
+    cameras = load_calibration(bundle_dir / "calibration.json", required=("still",))
     still_path, still = load_still(bundle_dir)
     expected = cameras["still"].size
     if (still.shape[1], still.shape[0]) != expected:
