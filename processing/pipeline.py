@@ -14,7 +14,6 @@ from typing import Literal
 import numpy as np
 
 from processing.camera import Camera
-from processing.cloud_outliers import remove_outliers
 from processing.depth_image import DepthImage, build_depth_image
 from processing.flatten import flatten_mesh
 from processing.meshing import mesh_from_depth_image
@@ -92,12 +91,7 @@ def restore(
     """Restore the 2D content of a distorted document (paper Sec. 3-5)."""
     timer = timer_factory()
     report: dict[str, object] = {"points_in": len(points)}
-    with timer.stage("outliers"):
-        if faces is None:
-            keep = remove_outliers(points)
-            points = points[keep]
-            report["outliers_removed"] = int((~keep).sum())
-    with timer.stage("depth_image"):
+    with timer.stage("depth_image"):  # robust fits: isolated outliers carry no weight
         depth = build_depth_image(points, faces, camera)
     report["surface_pixels"] = int(depth.mask.sum())
     intermediates: dict[str, np.ndarray] = {}
