@@ -18,6 +18,7 @@ BENCHMARKS = {
     "lscm": "bench.lscm_vs_igl",
     "poisson": "bench.poisson_vs_seamless",
     "end-to-end": "bench.end_to_end",
+    "stripe": "bench.stripe_accuracy",
 }
 OUT = Path(__file__).resolve().parent / "out"
 

@@ -5,9 +5,10 @@ two calibrated video cameras. With one laser plane per frame, the epipolar line 
 stripe point crosses the right stripe once. The right stripe is a polyline through its per-row
 peaks; the crossing is found in undistorted normalised coordinates, where epipolar lines are
 straight (x_r^T E x_l = 0 with the essential matrix E = [t]_x R), and mapped back to a distorted
-right pixel on the same segment. This holds wherever the stripe crosses the epipolar lines,
-including where it runs along the image rows. Points are then triangulated and filtered by
-reprojection error and depth range.
+right pixel on the same segment, so no rectified resampling is needed and slanted stripes are
+interpolated along their own direction. Segments are joined only between nearby peaks
+(``max_row_gap``, ``max_column_jump``), and crossings at grazing angles are rejected. Points are
+then triangulated and filtered by reprojection error and depth range.
 """
 
 from __future__ import annotations

@@ -14,6 +14,7 @@ from processing.shading import ShadingOptions
 from station import __version__
 from station.calibrate_command import add_calibrate_parser, run_calibrate
 from station.process_command import run_process
+from station.reconstruct_command import add_reconstruct_parser, run_reconstruct
 
 
 def _positive(text: str) -> float:
@@ -84,6 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--scene", default="map-folds", help="catalogue scene name")
 
     add_calibrate_parser(commands)
+    add_reconstruct_parser(commands)
     return parser
 
 
@@ -105,6 +107,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             run_demo(args.output, args.scene)
         elif args.command == "calibrate":
             print(json.dumps(run_calibrate(args)))
+        elif args.command == "reconstruct":
+            print(json.dumps(run_reconstruct(args)))
     except InputError as exc:
         print(f"station: {exc}", file=sys.stderr)
         return 2
