@@ -16,7 +16,7 @@ from bench.scene_bundles import make_bundle, read_rgb
 from processing.pipeline import RestoreOptions
 from processing.shading import ShadingOptions
 from sim.evaluation import gain_fitted, psnr
-from sim.scenes import FIG9_SCENES, SMOOTH_SHADING_SCENES
+from sim.scenes import FIG9_SCENES, SHARP_FOLD_SCENES, SMOOTH_SHADING_SCENES
 from station.process_command import run_process
 
 TITLE = "Shading correction (paper Fig. 9): PSNR against the unshaded control, dB"
@@ -45,7 +45,7 @@ def run() -> list[dict[str, object]]:
                 after_gain = psnr(gain_fitted(after, control, mask), control, mask)
                 rows.append({
                     "scene": name,
-                    "kind": "smooth" if name in SMOOTH_SHADING_SCENES else "sharp",
+                    "kind": _kind(name),
                     "variant": variant,
                     "input": before,
                     "output": psnr(after, control, mask),
@@ -55,6 +55,12 @@ def run() -> list[dict[str, object]]:
                     "process s": seconds,
                 })
     return rows + [_mean_row(rows, variant) for variant in VARIANTS]
+
+
+def _kind(name: str) -> str:
+    if name in SHARP_FOLD_SCENES:
+        return "sharp folds"
+    return "near lamp" if name in SMOOTH_SHADING_SCENES else "curved"
 
 
 def _mean_row(rows: list[dict[str, object]], variant: str) -> dict[str, object]:
