@@ -7,7 +7,6 @@ they are; of RGB frames the red channel (the 635 nm laser's) is used.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +17,7 @@ import numpy as np
 from calibration.calibration_file import load_calibration
 from processing.camera import Camera
 from processing.errors import InputError
+from processing.json_input import read_json_file
 
 SWEEP_FORMAT = "scanstation-sweep/1"
 SIDES = ("left", "right")
@@ -118,24 +118,13 @@ def _frames(document: object, path: Path) -> tuple[SweepFrame, ...]:
     return tuple(frames)
 
 
-def _reject_constant(name: str) -> float:
-    raise ValueError(f"non-finite number {name}")
-
-
 def load_sweep(root: Path) -> SweepRecording:
     """Open a sweep recording directory; raise InputError naming the first bad file."""
     root = Path(root)
     if not root.is_dir():
         raise InputError(root, "is not a sweep recording directory")
     path = root / "sweep.json"
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise InputError(path, f"cannot read: {exc.strerror or exc}") from None
-    try:
-        document = json.loads(text, parse_constant=_reject_constant)
-    except ValueError as exc:
-        raise InputError(path, f"malformed JSON: {exc}") from None
+    document = read_json_file(path)
     frames = _frames(document, path)
     cameras = load_calibration(root / "calibration.json", required=SIDES)
     return SweepRecording(root, cameras["left"], cameras["right"], frames)

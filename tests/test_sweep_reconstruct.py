@@ -121,14 +121,14 @@ def set_frames(root: Path, frames: object, fmt: str = "scanstation-sweep/1") -> 
 
 
 @pytest.mark.parametrize("damage, file, message", [
-    (lambda r: (r / "sweep.json").unlink(), "sweep.json", "cannot read"),
+    (lambda r: (r / "sweep.json").unlink(), "sweep.json", "missing"),
     (lambda r: (r / "sweep.json").write_text("{"), "sweep.json", "malformed JSON"),
     (lambda r: set_frames(r, [], "scanstation-sweep/9"), "sweep.json", "format"),
     (lambda r: set_frames(r, [{"index": 0, "laser": False}]), "sweep.json", "no laser frame"),
     (lambda r: set_frames(r, [{"index": 1, "laser": True}]), "sweep.json", "laser-off"),
     (lambda r: set_frames(r, [{"index": -1, "laser": True}]), "sweep.json", "index"),
     (lambda r: set_frames(r, [{"index": 0, "laser": "yes"}]), "sweep.json", "laser"),
-    (lambda r: (r / "calibration.json").unlink(), "calibration.json", "cannot read|missing"),
+    (lambda r: (r / "calibration.json").unlink(), "calibration.json", "missing"),
     (lambda r: (r / "right" / "000004.png").unlink(), "000004.png", "missing"),
     (lambda r: (r / "left" / "000002.png").write_bytes(b"not a png"), "000002.png", "readable"),
     (lambda r: cv2.imwrite(str(r / "left" / "000005.png"), np.zeros((48, 64), np.uint8)),
