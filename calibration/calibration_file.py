@@ -41,6 +41,21 @@ class CameraModel(BaseModel):
         _finite([v for row in m for v in row], "matrix")
         return m
 
+    @field_validator("K")
+    @classmethod
+    def _intrinsic_matrix(cls, m: list[list[float]]) -> list[list[float]]:
+        if m[0][0] <= 0 or m[1][1] <= 0 or m[1][0] != 0 or m[2] != [0, 0, 1]:
+            raise ValueError("must be [[fx,s,cx],[0,fy,cy],[0,0,1]] with fx, fy > 0")
+        return m
+
+    @field_validator("R")
+    @classmethod
+    def _rotation(cls, m: list[list[float]]) -> list[list[float]]:
+        r = np.asarray(m, dtype=np.float64)
+        if not np.allclose(r @ r.T, np.eye(3), atol=1e-6) or np.linalg.det(r) <= 0:
+            raise ValueError("must be a rotation matrix (orthonormal, determinant +1)")
+        return m
+
     @field_validator("dist")
     @classmethod
     def _dist_length(cls, d: list[float]) -> list[float]:
@@ -73,7 +88,7 @@ class CalibrationModel(BaseModel):
 
     format: str
     cameras: dict[str, CameraModel]
-    rms: dict[str, float] | None = None
+    rms: dict[str, float | None] | None = None
 
     @field_validator("format")
     @classmethod

@@ -43,7 +43,7 @@ class DistortionReport:
             "area_ratio_p95": float(np.percentile(ratio, 95)),
             "area_ratio_min": float(np.min(ratio)),
             "area_ratio_max": float(np.max(ratio)),
-            "flipped_triangles": float(np.count_nonzero(ratio < 0)),
+            "flipped_triangles": int(np.count_nonzero(ratio < 0)),
         }
 
 

@@ -6,7 +6,7 @@ Pure composition of the algorithm modules; the caller reads the bundle and write
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Literal
@@ -86,10 +86,9 @@ def restore(
     points: np.ndarray,
     faces: np.ndarray | None,
     options: RestoreOptions,
-    timer_factory: Callable[[], StageTimer] = StageTimer,
 ) -> RestoreResult:
     """Restore the 2D content of a distorted document (paper Sec. 3-5)."""
-    timer = timer_factory()
+    timer = StageTimer()
     report: dict[str, object] = {"points_in": len(points)}
     with timer.stage("depth_image"):  # robust fits: isolated outliers carry no weight
         depth = build_depth_image(points, faces, camera)

@@ -22,6 +22,7 @@ import cv2
 import numpy as np
 
 from calibration.calibration_file import calibration_document
+from processing.ply_writer import write_ply_points
 from sim.cloud import Cloud, sample_cloud
 from sim.flat_page import FlatPage, render_flat_page
 from sim.render import render_still
@@ -40,17 +41,6 @@ def _write_png(path: Path, rgb: np.ndarray, sixteen_bit: bool = False) -> None:
         data = cv2.cvtColor(data, cv2.COLOR_RGB2BGR)
     if not cv2.imwrite(str(path), data):
         raise OSError(f"{path}: could not write PNG")
-
-
-def write_ply_points(path: Path, points: np.ndarray) -> None:
-    """Binary little-endian PLY with one vertex element of float32 x, y, z."""
-    data = np.ascontiguousarray(np.asarray(points, dtype="<f4").reshape(-1, 3))
-    header = ("ply\nformat binary_little_endian 1.0\n"
-              f"element vertex {len(data)}\n"
-              "property float x\nproperty float y\nproperty float z\nend_header\n")
-    with open(path, "wb") as f:
-        f.write(header.encode("ascii"))
-        f.write(data.tobytes())
 
 
 def _described(obj: object) -> dict[str, object]:

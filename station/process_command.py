@@ -6,6 +6,7 @@ import json
 import os
 import shutil
 import tempfile
+import warnings
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
@@ -13,6 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from processing.errors import InputError
 from processing.pipeline import RestoreOptions, RestoreResult, restore
 from processing.tiff_writer import TiffProvenance, quantize, write_archival_tiff
 from station import __version__
@@ -87,8 +89,15 @@ def run_process(
 ) -> ProcessOutput:
     """Load, restore and write; on any error nothing new is left in OUTDIR."""
     bundle = load_bundle(bundle_dir)
-    result = restore(still_as_float(bundle), bundle.still_camera, bundle.points, bundle.faces,
-                     options)
+    try:
+        with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            result = restore(still_as_float(bundle), bundle.still_camera, bundle.points,
+                             bundle.faces, options)
+    except InputError as exc:  # the pipeline names a stage; the operator needs the file
+        raise InputError(bundle.path / "cloud.ply",
+                         f"cannot be restored with calibration.json: {exc.source}: {exc.problem}"
+                         ) from None
     created_outdir = not outdir.exists()
     outdir.mkdir(parents=True, exist_ok=True)
     try:

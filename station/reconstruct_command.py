@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from processing.errors import InputError
+from processing.ply_writer import write_ply_points
 from processing.stripe_peaks import DEFAULT_PEAKS, PEAK_METHODS, PeakOptions
 from processing.stripe_stereo import DEFAULT_STEREO, StereoOptions, stripe_frame_points
-from sim.bundle import write_ply_points
 from station.sweep_recording import SweepRecording, load_sweep
 
 

@@ -37,6 +37,10 @@ def test_round_trip(tmp_path):
         (lambda d: d["cameras"]["still"].update(K=[[1, 0], [0, 1]]), "cameras.still.K"),
         (lambda d: d["cameras"]["still"].update(size=[0, 480]), "cameras.still.size"),
         (lambda d: d["cameras"].pop("still"), "cameras.still is required"),
+        (lambda d: d["cameras"]["still"].update(K=[[0, 0, 0], [0, 0, 0], [0, 0, 1]]),
+         "cameras.still.K"),
+        (lambda d: d["cameras"]["still"].update(R=[[2, 0, 0], [0, 1, 0], [0, 0, 1]]),
+         "cameras.still.R"),
     ],
 )
 def test_bad_documents_name_the_key(tmp_path, mutate, expected):
@@ -51,6 +55,12 @@ def test_bad_documents_name_the_key(tmp_path, mutate, expected):
 
 def test_non_finite_numbers_are_rejected(tmp_path):
     text = json.dumps(calibration_document({"still": _camera()})).replace("500.0", "NaN")
+    with pytest.raises(InputError, match="non-finite"):
+        load_calibration(_write(tmp_path, text))
+
+
+def test_overflowing_numbers_are_rejected(tmp_path):
+    text = json.dumps(calibration_document({"still": _camera()})).replace("500.0", "1e999")
     with pytest.raises(InputError, match="non-finite"):
         load_calibration(_write(tmp_path, text))
 

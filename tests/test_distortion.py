@@ -37,8 +37,7 @@ def test_flipped_triangle_is_counted():
     summary = distortion_report(embed(uv, 0), faces, flipped).summary()
     assert summary["flipped_triangles"] >= 1
     assert summary["area_ratio_min"] < 0
-    assert all(isinstance(value, float) for value in summary.values())
-    assert summary["angle_max_deg"] >= summary["angle_p95_deg"] >= 0
+    assert summary["angle_max_deg"] > 1.0
 
 
 def test_corner_angles_sum_to_180():

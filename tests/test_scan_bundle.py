@@ -9,16 +9,8 @@ import pytest
 from calibration.calibration_file import calibration_document
 from processing.camera import camera_from_arrays
 from processing.errors import InputError
+from processing.ply_writer import write_ply_points
 from station.scan_bundle import load_bundle
-
-
-def _write_ply(path, points):
-    header = (
-        "ply\nformat binary_little_endian 1.0\n"
-        f"element vertex {len(points)}\nproperty float x\nproperty float y\nproperty float z\n"
-        "end_header\n"
-    )
-    path.write_bytes(header.encode() + np.asarray(points, "<f4").tobytes())
 
 
 @pytest.fixture
@@ -31,7 +23,7 @@ def bundle(tmp_path):
     (tmp_path / "calibration.json").write_text(json.dumps(calibration_document({"still": camera})))
     cv2.imwrite(str(tmp_path / "still.png"), np.full((48, 64, 3), 200, np.uint8))
     grid = np.stack(np.meshgrid(np.linspace(-100, 100, 30), np.linspace(-80, 80, 30)), -1)
-    _write_ply(tmp_path / "cloud.ply", np.c_[grid.reshape(-1, 2), np.zeros(900)])
+    write_ply_points(tmp_path / "cloud.ply", np.c_[grid.reshape(-1, 2), np.zeros(900)])
     return tmp_path
 
 
@@ -58,12 +50,12 @@ def test_missing_cloud(bundle):
 
 
 def test_empty_cloud(bundle):
-    _write_ply(bundle / "cloud.ply", np.zeros((0, 3)))
+    write_ply_points(bundle / "cloud.ply", np.zeros((0, 3)))
     _expect(bundle, "cloud.ply", ["empty"])
 
 
 def test_non_finite_cloud(bundle):
-    _write_ply(bundle / "cloud.ply", [[0, 0, 0], [np.nan, 1, 2]])
+    write_ply_points(bundle / "cloud.ply", [[0, 0, 0], [np.nan, 1, 2]])
     _expect(bundle, "cloud.ply", ["non-finite"])
 
 
