@@ -25,6 +25,7 @@ import numpy as np
 
 from processing.depth_image import DepthImage
 from processing.errors import InputError
+from processing.isometric import signed_areas
 
 DEFAULT_KINK_MM = 0.002
 MIN_SPLIT_OFFSET_PX = 2
@@ -66,7 +67,7 @@ def mesh_from_depth_image(
     pixels = np.concatenate([grid_pix.astype(np.float64), edge_pix])
     grid_xyz = depth.xyz[grid_pix[:, 1], grid_pix[:, 0]].astype(np.float64)
     vertices = np.concatenate([grid_xyz, edge_xyz])
-    faces = faces[_signed_area(pixels, faces) > 1e-9]
+    faces = faces[signed_areas(pixels, faces) > 1e-9]
     used = np.zeros(len(pixels), dtype=bool)
     used[faces.ravel()] = True
     remap = np.cumsum(used) - 1
@@ -282,10 +283,3 @@ def _cut_triangles(
         for a, b in itertools.pairwise(polygon[1:]):
             out.append(slots[rows][:, [polygon[0], a, b]])
     return np.concatenate(out) if out else np.zeros((0, 3), dtype=np.int64)
-
-
-def _signed_area(pixels: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """0.5 * cross(p1 - p0, p2 - p0) per face, in pixel coordinates."""
-    p0, p1, p2 = pixels[faces[:, 0]], pixels[faces[:, 1]], pixels[faces[:, 2]]
-    d1, d2 = p1 - p0, p2 - p0
-    return 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])

@@ -162,9 +162,7 @@ def _resample(
 
 
 def _remap(source: np.ndarray, map_x: np.ndarray, map_y: np.ndarray) -> np.ndarray:
-    """Bilinear resampling (three times faster than bicubic here and as exact in position);
-    OpenCV resamples at 1/32 pixel, so the maps are converted to its fixed-point form first,
-    which is faster for the same result."""
+    """Bilinear resampling through OpenCV's fixed-point maps (1/32 pixel, its own precision)."""
     fixed, fraction = cv2.convertMaps(map_x, map_y, cv2.CV_16SC2)
     out = cv2.remap(source, fixed, fraction, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     return out.reshape(*map_x.shape, source.shape[2])

@@ -7,9 +7,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from processing.texture_map import MM_PER_INCH
 from sim.scene import Scene
 
-MM_PER_INCH = 25.4
 DETECT_SQUARE_PX = 48.0
 REFINE_BLUR_PX = 2.0  # cornerSubPix snaps towards pixel positions on sharply antialiased edges
 

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from processing.texture_map import MM_PER_INCH
 from sim.content import Checkerboard, Content
 
-MM_PER_INCH = 25.4
 ROWS_PER_CHUNK = 128
 
 

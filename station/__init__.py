@@ -1,4 +1,4 @@
-"""The station: command line, scan processing jobs and (later) the daemon that runs the rig."""
+"""The station: its command line and the commands that process, calibrate and reconstruct."""
 
 from importlib.metadata import PackageNotFoundError, version
 

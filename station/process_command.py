@@ -75,6 +75,9 @@ def _write_outputs(
 
 def _publish(staging: Path, outdir: Path) -> None:
     """Move staged files into OUTDIR; restored.tif last, so its presence means complete."""
+    stale = outdir / "intermediates"
+    if stale.is_dir() and not (staging / "intermediates").exists():
+        shutil.rmtree(stale)  # from an earlier run with --save-intermediates
     names = sorted(p.name for p in staging.iterdir())
     names.sort(key=lambda name: name == "restored.tif")
     for name in names:
