@@ -9,6 +9,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from processing.camera import Camera, camera_from_arrays
+from processing.stereo_geometry import relative_pose
 
 # The table frame of a board lying printed side up: x along the board's columns, y against its
 # rows and z up out of the table (the board frame's z points into the board).
@@ -79,28 +80,9 @@ def board_pose_in_world(
     return rotation_from_rvec(solution.x[:3]), solution.x[3:]
 
 
-def triangulate(left: Camera, right: Camera, left_pixels: np.ndarray,
-                right_pixels: np.ndarray) -> np.ndarray:
-    """World points (n, 3) seen at corresponding distorted pixels of two cameras (linear
-    triangulation on undistorted normalised coordinates)."""
-    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12)
-    norm = [cv2.undistortPoints(np.ascontiguousarray(p, dtype=np.float64).reshape(-1, 1, 2),
-                                cam.K, cam.dist, criteria=criteria).reshape(-1, 2).T
-            for cam, p in ((left, left_pixels), (right, right_pixels))]
-    P = [np.hstack([cam.R, cam.t.reshape(3, 1)]) for cam in (left, right)]
-    homogeneous = cv2.triangulatePoints(P[0], P[1], norm[0], norm[1])
-    return (homogeneous[:3] / homogeneous[3]).T
-
-
 def baseline_mm(left: Camera, right: Camera) -> float:
     """Distance between the optical centres of two cameras."""
     return float(np.linalg.norm(right.center - left.center))
-
-
-def relative_pose(left: Camera, right: Camera) -> tuple[np.ndarray, np.ndarray]:
-    """Right-from-left rotation and translation (x_right = R @ x_left + t)."""
-    R = right.R @ left.R.T
-    return R, right.t - R @ left.t
 
 
 def stereo_rectification(left: Camera, right: Camera) -> tuple[np.ndarray, ...]:

@@ -14,8 +14,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from calibration.geometry import relative_pose, stereo_rectification
+from calibration.geometry import stereo_rectification
 from processing.camera import Camera
+from processing.stereo_geometry import relative_pose
 
 
 def _skew(t: np.ndarray) -> np.ndarray:

@@ -17,17 +17,13 @@ import cv2
 import numpy as np
 
 from calibration.boards import BoardSpec
-from calibration.geometry import (
-    baseline_mm,
-    relative_pose,
-    stereo_rectification,
-    triangulate,
-)
+from calibration.geometry import baseline_mm, stereo_rectification
 from calibration.mono import MonoCalibration
 from calibration.stereo import StereoCalibration
 from calibration.still import StillRegistration
 from calibration.views import View
 from processing.camera import Camera
+from processing.stereo_geometry import relative_pose, triangulate
 
 _UNDISTORT = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12)
 

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12)
+
 
 @dataclass(frozen=True)
 class Camera:
@@ -48,11 +50,17 @@ class Camera:
         pix, _ = cv2.projectPoints(pts, rvec, self.t.astype(np.float64), self.K, self.dist)
         return pix.reshape(-1, 2)
 
+    def normalised(self, pixels: np.ndarray) -> np.ndarray:
+        """Undistorted normalised image coordinates (N,2) of distorted pixels (N,2)."""
+        pix = np.ascontiguousarray(np.asarray(pixels, dtype=np.float64).reshape(-1, 1, 2))
+        if len(pix) == 0:
+            return np.zeros((0, 2))
+        norm = cv2.undistortPoints(pix, self.K, self.dist, criteria=UNDISTORT_CRITERIA)
+        return norm.reshape(-1, 2)
+
     def pixel_rays(self, pixels: np.ndarray) -> np.ndarray:
         """Unit viewing directions in world coordinates (N,3) for distorted pixels (N,2)."""
-        pix = np.ascontiguousarray(np.asarray(pixels, dtype=np.float64).reshape(-1, 1, 2))
-        criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12)
-        norm = cv2.undistortPoints(pix, self.K, self.dist, criteria=criteria).reshape(-1, 2)
+        norm = self.normalised(pixels)
         d_cam = np.column_stack([norm, np.ones(len(norm))])
         d_world = d_cam @ self.R
         return d_world / np.linalg.norm(d_world, axis=1, keepdims=True)

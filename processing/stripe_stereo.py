@@ -15,14 +15,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
-from calibration.geometry import relative_pose, triangulate
 from processing.camera import Camera
+from processing.stereo_geometry import relative_pose, triangulate
 from processing.stripe_peaks import DEFAULT_PEAKS, PeakOptions, detect_stripe
-
-_UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 20, 1e-10)
 
 
 @dataclass(frozen=True)
@@ -47,9 +44,8 @@ def essential_matrix(left: Camera, right: Camera) -> np.ndarray:
 
 
 def _normalised(camera: Camera, pixels: np.ndarray) -> np.ndarray:
-    pix = np.ascontiguousarray(pixels, dtype=np.float64).reshape(-1, 1, 2)
-    norm = cv2.undistortPoints(pix, camera.K, camera.dist, criteria=_UNDISTORT_CRITERIA)
-    return np.column_stack([norm.reshape(-1, 2), np.ones(len(pix))])
+    norm = camera.normalised(pixels)
+    return np.column_stack([norm, np.ones(len(norm))])
 
 
 def match_stripe(left: Camera, right: Camera, left_pixels: np.ndarray, right_pixels: np.ndarray,
