@@ -41,6 +41,7 @@ from calibration.still import register_still
 from calibration.views import View, detect_views, image_paths
 from processing.camera import Camera
 from processing.errors import InputError
+from processing.json_input import read_json_file
 
 
 def add_calibrate_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -177,9 +178,9 @@ def run_stereo(args: argparse.Namespace) -> dict[str, object]:
     cameras = {"left": stereo.left, "right": stereo.right}
     document = calibration_document(cameras, rms)
     document["validation"] = {"stereo": report}
+    _write_json(args.output, document)
     if args.yaml is not None:
         write_opencv_yaml(args.yaml, cameras)
-    _write_json(args.output, document)
     print(format_report(report))
     summary = report["stereo"]
     return _finite({
@@ -196,7 +197,7 @@ def run_stereo(args: argparse.Namespace) -> dict[str, object]:
 
 def _stereo_input(path: Path) -> tuple[dict[str, Camera], dict]:
     cameras = load_calibration(path, required=("left", "right"))
-    return cameras, json.loads(path.read_text())
+    return cameras, read_json_file(path)
 
 
 def run_still(args: argparse.Namespace) -> dict[str, object]:
@@ -232,9 +233,9 @@ def run_still(args: argparse.Namespace) -> dict[str, object]:
     document = calibration_document(out_cameras, rms)
     document["validation"] = {**({"stereo": stereo_validation} if stereo_validation else {}),
                               "still": report}
+    _write_json(args.output, document)
     if args.yaml is not None:
         write_opencv_yaml(args.yaml, out_cameras)
-    _write_json(args.output, document)
     print(format_report(report))
     return _finite({
         "calibration": str(args.output),
@@ -245,8 +246,16 @@ def run_still(args: argparse.Namespace) -> dict[str, object]:
     })
 
 
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Refuse unusable output paths before any calibration work is done."""
+    for option, path in (("-o", args.output), ("--yaml", args.yaml)):
+        if path is not None and Path(path).is_dir():
+            raise InputError(path, f"is a directory; {option} names the file to write")
+
+
 def run_calibrate(args: argparse.Namespace) -> dict[str, object]:
     """Run the parsed ``calibrate`` subcommand; returns the JSON summary to print last."""
+    _check_outputs(args)
     if args.calibrate_kind == "stereo":
         return run_stereo(args)
     return run_still(args)
