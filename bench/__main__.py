@@ -19,6 +19,7 @@ BENCHMARKS = {
     "poisson": "bench.poisson_vs_seamless",
     "end-to-end": "bench.end_to_end",
     "stripe": "bench.stripe_accuracy",
+    "calibration": "bench.calibration_accuracy",
 }
 OUT = Path(__file__).resolve().parent / "out"
 
