@@ -14,7 +14,7 @@ import numpy as np
 
 from calibration.boards import BoardSpec
 from calibration.geometry import rotation_from_rvec
-from calibration.outliers import outlier_reason, worst_outlier
+from calibration.outliers import fit_without_outliers
 from calibration.views import Rejection, View
 from processing.errors import InputError
 
@@ -53,16 +53,11 @@ def calibrate_mono(views: list[View], board: BoardSpec, size: tuple[int, int],
     if len(usable) < MIN_VIEWS:
         raise InputError(source, f"only {len(usable)} of {len(views)} images show the board "
                                  f"usably (need at least {MIN_VIEWS})")
-    while True:
-        rms, K, dist, rvecs, tvecs, std_intrinsics, _, per_view = _calibrate(board, usable, size)
-        per_view = per_view.ravel()
-        outlier = worst_outlier(per_view, MIN_VIEWS)
-        if outlier is None:
-            break
-        worst, limit = outlier
-        rejected.append(Rejection(usable[worst].name, outlier_reason(
-            "reprojection error", per_view[worst], limit)))
-        usable = usable[:worst] + usable[worst + 1:]
+    result, per_view, usable, dropped = fit_without_outliers(
+        usable, lambda kept: _calibrate(board, kept, size), lambda r: r[7], MIN_VIEWS,
+        "reprojection error", lambda v: v.name)
+    rejected += dropped
+    rms, K, dist, rvecs, tvecs, std_intrinsics, _, _ = result
     std = std_intrinsics.ravel()
     return MonoCalibration(
         K=K, dist=dist.ravel(), size=size, rms=float(rms), views=[v.name for v in usable],

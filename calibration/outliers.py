@@ -7,7 +7,15 @@ drop the worst outlier, recalibrate, and repeat while enough views remain.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import TypeVar
+
 import numpy as np
+
+from calibration.views import Rejection
+
+Item = TypeVar("Item")
+Fit = TypeVar("Fit")
 
 OUTLIER_FACTOR = 3.0
 OUTLIER_FLOOR_PX = 0.5
@@ -27,3 +35,24 @@ def worst_outlier(errors: np.ndarray, keep_at_least: int) -> tuple[int, float] |
 def outlier_reason(what: str, error: float, limit: float) -> str:
     """The rejection reason of an outlier view."""
     return f"{what} {error:.2f} px is an outlier (limit {limit:.2f} px)"
+
+
+def fit_without_outliers(
+    items: list[Item], fit: Callable[[list[Item]], Fit], errors: Callable[[Fit], np.ndarray],
+    keep_at_least: int, what: str, name: Callable[[Item], str],
+) -> tuple[Fit, np.ndarray, list[Item], list[Rejection]]:
+    """Fit, drop the worst outlier item, refit, until none stands out.
+
+    Returns the last fit, its per-item errors, the items kept and a rejection per dropped item.
+    """
+    rejected: list[Rejection] = []
+    while True:
+        result = fit(items)
+        per_item = np.asarray(errors(result), dtype=np.float64).ravel()
+        outlier = worst_outlier(per_item, keep_at_least)
+        if outlier is None:
+            return result, per_item, items, rejected
+        worst, limit = outlier
+        rejected.append(Rejection(name(items[worst]),
+                                  outlier_reason(what, per_item[worst], limit)))
+        items = items[:worst] + items[worst + 1:]

@@ -21,7 +21,7 @@ import numpy as np
 from calibration.boards import BoardSpec
 from calibration.geometry import TABLE_FROM_BOARD, board_pose_in_world, in_frame
 from calibration.mono import CRITERIA, MIN_VIEWS, MonoCalibration, calibrate_mono
-from calibration.outliers import outlier_reason, worst_outlier
+from calibration.outliers import fit_without_outliers
 from calibration.views import Rejection, View
 from processing.camera import Camera, camera_from_arrays
 from processing.errors import InputError
@@ -108,17 +108,12 @@ def calibrate_stereo(
     if len(pairs) < MIN_VIEWS:
         raise InputError("--left/--right", f"only {len(pairs)} image pairs show the board in "
                                            f"both cameras (need at least {MIN_VIEWS})")
-    while True:
-        rms, _, _, _, _, R, T, _, _, _, _, per_pair = _stereo(board, pairs, left_mono,
-                                                               right_mono)
-        per_view = np.sqrt(0.5 * (per_pair ** 2).sum(axis=1))
-        outlier = worst_outlier(per_view, MIN_VIEWS)
-        if outlier is None:
-            break
-        worst, limit = outlier
-        rejected.append(Rejection(pairs[worst].name, outlier_reason(
-            "stereo reprojection error", per_view[worst], limit)))
-        pairs = pairs[:worst] + pairs[worst + 1:]
+    result, _, pairs, dropped = fit_without_outliers(
+        pairs, lambda kept: _stereo(board, kept, left_mono, right_mono),
+        lambda r: np.sqrt(0.5 * (r[11] ** 2).sum(axis=1)), MIN_VIEWS,
+        "stereo reprojection error", lambda p: p.name)
+    rejected += dropped
+    rms, _, _, _, _, R, T, _, _, _, _, per_pair = result
     left = camera_from_arrays(left_mono.K, left_mono.dist, np.eye(3), np.zeros(3), sizes[0])
     right = camera_from_arrays(right_mono.K, right_mono.dist, R, T, sizes[1])
     world = "left camera frame"

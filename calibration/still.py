@@ -25,7 +25,7 @@ from calibration.geometry import (
     rvec_from_rotation,
 )
 from calibration.mono import MonoCalibration
-from calibration.outliers import outlier_reason, worst_outlier
+from calibration.outliers import fit_without_outliers
 from calibration.views import Rejection, View
 from processing.camera import Camera, camera_from_arrays
 from processing.errors import InputError
@@ -118,24 +118,24 @@ def register_still(mono: MonoCalibration, still_views: list[View], left_views: l
     if len(triples) < MIN_TRIPLES:
         raise InputError("--still", f"only {len(triples)} views show the board in all three "
                                     f"cameras (need at least {MIN_TRIPLES})")
-    singles = [_single_view_pose(mono, t) for t in triples]
-    while True:
-        R, t = _refined_pose(mono, np.vstack([tr.world for tr in triples]),
-                             np.vstack([tr.pixels for tr in triples]), singles[0])
-        camera = camera_from_arrays(mono.K, mono.dist, R, t, mono.size)
-        per_triple = _rms(camera, triples)
-        outlier = worst_outlier(per_triple, MIN_TRIPLES)
-        if outlier is None:
-            break
-        worst, limit = outlier
-        rejected.append(Rejection(triples[worst].name, outlier_reason(
-            "registration error", per_triple[worst], limit)))
-        triples = triples[:worst] + triples[worst + 1:]
-        singles = singles[:worst] + singles[worst + 1:]
+    with_poses = [(tr, _single_view_pose(mono, tr)) for tr in triples]
+
+    def fit(kept: list[tuple[Triple, tuple[np.ndarray, np.ndarray]]]
+            ) -> tuple[Camera, list[Triple]]:
+        kept_triples = [tr for tr, _ in kept]
+        R, t = _refined_pose(mono, np.vstack([tr.world for tr in kept_triples]),
+                             np.vstack([tr.pixels for tr in kept_triples]), kept[0][1])
+        return camera_from_arrays(mono.K, mono.dist, R, t, mono.size), kept_triples
+
+    (camera, triples), per_triple, with_poses, dropped = fit_without_outliers(
+        with_poses, fit, lambda result: _rms(*result), MIN_TRIPLES, "registration error",
+        lambda item: item[0].name)
+    rejected += dropped
+    singles = [pose for _, pose in with_poses]
     all_sq = np.concatenate([np.sum((camera.project(tr.world) - tr.pixels) ** 2, axis=1)
                              for tr in triples])
     centres = np.array([-Rs.T @ ts for Rs, ts in singles])
-    angles = [rotation_angle_deg(Rs @ R.T) for Rs, _ in singles]
+    angles = [rotation_angle_deg(Rs @ camera.R.T) for Rs, _ in singles]
     return StillRegistration(
         camera=camera, rms=float(np.sqrt(all_sq.mean())), triples=triples,
         triple_rms=per_triple,
