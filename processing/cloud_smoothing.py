@@ -16,30 +16,15 @@ bounded for clouds of any size.
 
 from __future__ import annotations
 
-import warnings
-from dataclasses import dataclass
-
 import numpy as np
 from scipy.spatial import cKDTree
+
+from processing.smoothing_options import DEFAULT_SMOOTHING, SmoothingOptions
 
 TUKEY_C = 4.685  # Tukey biweight constant, in robust standard deviations
 MAD_TO_SIGMA = 1.4826
 
 
-@dataclass(frozen=True)
-class SmoothingOptions:
-    """Neighbourhood and robustness settings (mm)."""
-
-    radius_mm: float = 2.0
-    neighbours: int = 64  # nearest neighbours considered within the radius
-    min_neighbours: int = 8  # points with fewer are left where they are
-    min_breadth: float = 0.05  # ... and so are points whose neighbours lie along one stripe
-    iterations: int = 3  # Tukey reweighting steps
-    scale_floor_mm: float = 0.05  # smallest robust offset scale
-    block: int = 20_000  # points processed at a time
-
-
-DEFAULT_SMOOTHING = SmoothingOptions()
 
 
 def local_normals(neighbourhood: np.ndarray, weights: np.ndarray
@@ -48,30 +33,69 @@ def local_normals(neighbourhood: np.ndarray, weights: np.ndarray
     weighted spread about their weighted centroid, and the ratio (n,) of the middle to the
     largest spread: near 0 where the neighbours lie along a line and give no normal."""
     total = np.maximum(weights.sum(axis=1, keepdims=True), 1e-300)
-    centroid = (weights[..., None] * neighbourhood).sum(axis=1) / total
+    centroid = np.matmul(weights[:, None, :], neighbourhood)[:, 0, :] / total
     spread = neighbourhood - centroid[:, None, :]
-    covariance = np.einsum("nk,nki,nkj->nij", weights, spread, spread)
+    covariance = np.matmul(spread.transpose(0, 2, 1) * weights[:, None, :], spread)
     values, vectors = np.linalg.eigh(covariance)
     with np.errstate(divide="ignore", invalid="ignore"):
         breadth = np.nan_to_num(values[:, 1] / values[:, 2])
     return vectors[:, :, 0], breadth
 
 
+def masked_median(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Median (n,) of each row of ``values`` (n, k) over its ``valid`` entries; 0 for a row
+    without any."""
+    ordered = np.sort(np.where(valid, values, np.inf), axis=1)
+    count = valid.sum(axis=1)
+    rows = np.arange(len(values))
+    low = ordered[rows, np.maximum(count - 1, 0) // 2]
+    high = ordered[rows, np.minimum(count // 2, values.shape[1] - 1)]
+    return np.where(count > 0, 0.5 * (low + high), 0.0)
+
+
 def robust_offsets(offsets: np.ndarray, weights: np.ndarray, valid: np.ndarray,
                    options: SmoothingOptions = DEFAULT_SMOOTHING) -> np.ndarray:
     """Tukey M-estimate (n,) of the plane offset from weighted neighbour offsets (n, k),
     started from their median."""
-    masked = np.where(valid, offsets, np.nan)
-    with np.errstate(invalid="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # rows without neighbours are NaN
-        centre = np.nan_to_num(np.nanmedian(masked, axis=1))
-        mad = np.nan_to_num(np.nanmedian(np.abs(masked - centre[:, None]), axis=1))
+    centre = masked_median(offsets, valid)
+    mad = masked_median(np.abs(offsets - centre[:, None]), valid)
     scale = np.maximum(TUKEY_C * MAD_TO_SIGMA * mad, options.scale_floor_mm)
     for _ in range(options.iterations):
         u = (offsets - centre[:, None]) / scale[:, None]
         w = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0) * weights
         centre = (w * offsets).sum(axis=1) / np.maximum(w.sum(axis=1), 1e-300)
     return centre
+
+
+def neighbour_count(total_points: int, options: SmoothingOptions = DEFAULT_SMOOTHING) -> int:
+    """Neighbours asked of the tree for each point of a cloud of ``total_points``."""
+    return min(int(options.neighbours), total_points - 1)
+
+
+def smoothed_positions(points: np.ndarray, weights: np.ndarray, tree: cKDTree,
+                       here: np.ndarray, k: int,
+                       options: SmoothingOptions = DEFAULT_SMOOTHING) -> np.ndarray:
+    """``here`` (m, 3), points of the cloud ``points`` (n, 3) indexed by ``tree``, moved onto
+    the robust planes of their ``k`` nearest neighbours within the radius (module doc)."""
+    smoothed = np.array(here, dtype=np.float64)
+    for start in range(0, len(here), options.block):
+        block = smoothed[start:start + options.block]
+        distance, index = tree.query(block, k=k + 1, distance_upper_bound=options.radius_mm)
+        distance = distance.reshape(len(block), k + 1)[:, 1:]  # the point itself is first
+        index = index.reshape(len(block), k + 1)[:, 1:]
+        valid = np.isfinite(distance)
+        index = np.where(valid, index, 0)
+        near = points[index]
+        kernel = np.where(valid, (1.0 - (np.where(valid, distance, 0.0)
+                                         / options.radius_mm) ** 2) ** 2, 0.0)
+        kernel *= weights[index]
+        normal, breadth = local_normals(near, kernel)
+        offsets = np.einsum("nki,ni->nk", near - block[:, None, :], normal)
+        shift = robust_offsets(offsets, kernel, valid, options)
+        shift[(valid.sum(axis=1) < options.min_neighbours)
+              | (breadth < options.min_breadth)] = 0.0
+        block += shift[:, None] * normal
+    return smoothed
 
 
 def smooth_cloud(points: np.ndarray, weights: np.ndarray | None = None,
@@ -82,24 +106,5 @@ def smooth_cloud(points: np.ndarray, weights: np.ndarray | None = None,
     if len(points) < 2:
         return points.copy()
     point_weights = np.ones(len(points)) if weights is None else np.asarray(weights, float)
-    tree = cKDTree(points)
-    k = min(int(options.neighbours), len(points) - 1)
-    smoothed = points.copy()
-    for start in range(0, len(points), options.block):
-        here = points[start:start + options.block]
-        distance, index = tree.query(here, k=k + 1, distance_upper_bound=options.radius_mm)
-        distance = distance.reshape(len(here), k + 1)[:, 1:]  # the point itself is first
-        index = index.reshape(len(here), k + 1)[:, 1:]
-        valid = np.isfinite(distance)
-        index = np.where(valid, index, 0)
-        near = points[index]
-        kernel = np.where(valid, (1.0 - (np.where(valid, distance, 0.0)
-                                         / options.radius_mm) ** 2) ** 2, 0.0)
-        kernel *= point_weights[index]
-        normal, breadth = local_normals(near, kernel)
-        offsets = np.einsum("nki,ni->nk", near - here[:, None, :], normal)
-        shift = robust_offsets(offsets, kernel, valid, options)
-        shift[(valid.sum(axis=1) < options.min_neighbours)
-              | (breadth < options.min_breadth)] = 0.0
-        smoothed[start:start + options.block] = here + shift[:, None] * normal
-    return smoothed
+    return smoothed_positions(points, point_weights, cKDTree(points), points,
+                              neighbour_count(len(points), options), options)
