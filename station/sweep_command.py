@@ -4,7 +4,8 @@ It connects to the running driver processes (``driver-left``, ``driver-right``,
 ``driver-still``, ``driver-pantilt``), executes the configured sweep plan with live stripe
 triangulation, and writes a scan bundle: the smoothed cloud coloured from the still image, the
 still image, calibration.json and scan.json. ``--dry-run`` lists the plan's steps instead.
-Progress events go out on ``orchestrator.status``.
+Progress events go out on ``orchestrator.status``, and a ``swept`` event when the sweep has
+ended (laser off, still captured).
 """
 
 from __future__ import annotations
@@ -21,7 +22,6 @@ import zmq
 
 from calibration.calibration_file import load_calibration
 from processing.camera import Camera
-from processing.cloud_smoothing import smooth_cloud
 from processing.errors import InputError
 from processing.point_colours import point_colours
 from station.bundle_writer import scan_document, write_scan_bundle
@@ -34,18 +34,6 @@ from station.sweep_recorder import SweepRecorder
 from station.sweep_run import RigClients, SweepRun
 
 PNG_MAGIC = b"\x89PNG"
-
-
-def add_sweep_parser(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("sweep", help="run one scan on the running drivers")
-    parser.add_argument("--config", type=Path, help="station TOML (default: simulated rig)")
-    parser.add_argument("--title", default="Untitled scan")
-    parser.add_argument("-o", "--output", type=Path, help="scan bundle directory to write")
-    parser.add_argument("--mode", choices=("continuous", "step"), help="override the config")
-    parser.add_argument("--stripes", type=int, help="override the config's stripe count")
-    parser.add_argument("--recording", type=Path,
-                        help="also write the raw sweep recording to this directory")
-    parser.add_argument("--dry-run", action="store_true", help="list the plan and exit")
 
 
 def rig_cameras(config: StationConfig) -> dict[str, Camera]:
@@ -99,16 +87,14 @@ def close_rig(rig: RigClients) -> None:
     rig.monitor.close()
 
 
-def finished_cloud(result_points: np.ndarray, weights: np.ndarray, still_camera: Camera,
-                   still: bytes) -> tuple[np.ndarray, np.ndarray]:
-    """Smoothed points and their colours from the still image."""
-    points = smooth_cloud(result_points, weights)
+def cloud_colours(points: np.ndarray, still_camera: Camera, still: bytes) -> np.ndarray:
+    """The points' colours from the still image."""
     image = cv2.imdecode(np.frombuffer(still, np.uint8), cv2.IMREAD_UNCHANGED)
     if image is None or image.ndim != 3:
         raise InputError("driver-still", "the captured still is not a readable colour image")
     colours, _ = point_colours(still_camera, cv2.cvtColor(image[..., :3], cv2.COLOR_BGR2RGB),
                                points)
-    return points, colours
+    return colours
 
 
 def scan_to_bundle(config: StationConfig, home: StationHome, publisher: StatusPublisher, *,
@@ -139,8 +125,10 @@ def scan_to_bundle(config: StationConfig, home: StationHome, publisher: StatusPu
         raise
     finally:
         close_rig(rig)
-    points, colours = finished_cloud(result.cloud.points, result.cloud.weights,
-                                     cameras["still"], result.still)
+    publisher.event("swept", scan_id=scan_id, points=len(result.smoothed),
+                    **result.stats.as_dict())
+    points = result.smoothed
+    colours = cloud_colours(points, cameras["still"], result.still)
     suffix = ".png" if result.still.startswith(PNG_MAGIC) else ".tif"
     scan = scan_document(scan_id, title, source="sweep", mode=config.sweep.mode,
                          sweep=result.stats.as_dict(),

@@ -5,9 +5,10 @@ timestamp (hardware-synchronised cameras expose together, so a pair is two frame
 half a period apart). A frame counts as lit if it was exposed at least one period after the
 pan/tilt driver confirmed the laser on, and as background if exposed a period after it was
 confirmed off. Background pairs are averaged; each lit pair is background-subtracted, its
-stripe found and triangulated at once (processing.stripe_stereo), so frames are never held and
-memory stays bounded however long the sweep. Sequence gaps and frames the cameras dropped are
-counted, not hidden.
+stripe found and triangulated at once (processing.stripe_stereo) and the cloud smoothed as the
+stripes come (processing.streaming_smoothing), so frames are never held, memory stays bounded
+however long the sweep, and little is left to do when it ends. Sequence gaps and frames the
+cameras dropped are counted, not hidden.
 
 The laser is leased and renewed while it is on, and switched off in a ``finally`` on every way
 out: completion, an error, an abort (``stop``), or a driver that falls silent.
@@ -27,14 +28,15 @@ import numpy as np
 import zmq
 
 from processing.camera import Camera
+from processing.streaming_smoothing import StreamingSmoother
 from processing.stripe_peaks import DEFAULT_PEAKS, PeakOptions
 from processing.stripe_stereo import (
     DEFAULT_STEREO,
     StereoOptions,
     StripeCloud,
-    concatenate_clouds,
     stripe_frame_points,
 )
+from station.errors import SweepError
 from station.messaging.messages import FrameHeader, GapDetector, frame_array
 from station.messaging.sockets import RequestClient, StatusMonitor, receive
 from station.sweep_plan import (
@@ -56,10 +58,6 @@ LEASE_S = 3.0
 POSITION_POLL_S = 0.1
 FRAME_WAIT_S = 5.0
 SIDES = ("left", "right")
-
-
-class SweepError(RuntimeError):
-    """A sweep that could not finish; the text says why in one line."""
 
 
 @dataclass
@@ -90,7 +88,8 @@ class SweepStats:
 
 @dataclass
 class SweepResult:
-    cloud: StripeCloud
+    cloud: StripeCloud  # as triangulated
+    smoothed: np.ndarray  # the cloud's points smoothed (processing.cloud_smoothing)
     still: bytes
     still_filename: str
     stats: SweepStats
@@ -157,7 +156,7 @@ class SweepRun:
         self._laser_off_at: float | None = None
         self._lease_renewed = 0.0
         self._background: tuple[np.ndarray, np.ndarray] | None = None
-        self._clouds: list[StripeCloud] = []
+        self._smoother = StreamingSmoother()
         self._points = 0
         self._started = time.monotonic()
 
@@ -189,7 +188,8 @@ class SweepRun:
         if still is None:
             raise SweepError("the plan ended without capturing the still image")
         stats.seconds = time.monotonic() - self._started
-        return SweepResult(concatenate_clouds(self._clouds), still[0], still[1], stats)
+        points, weights, smoothed = self._smoother.finish()
+        return SweepResult(StripeCloud(points, weights), smoothed, still[0], still[1], stats)
 
     def _check(self, stats: SweepStats) -> None:
         if self.abort.is_set():
@@ -291,13 +291,14 @@ class SweepRun:
                                     self.peaks, self.stereo)
         if self.pair_sink is not None:
             self.pair_sink("stripe", pair.left, pair.right)
-        self._clouds.append(cloud)
+        self._smoother.add(cloud.points, cloud.weights)
         self._points += len(cloud)
         stats.pairs += 1
 
     def _await_arrival(self, intake: _Intake, stats: SweepStats, *, process: bool,
                        expected: int = 0) -> None:
-        """Wait until the unit stops, taking in frames (and triangulating if ``process``)."""
+        """Wait until the unit stops, taking in frames (and triangulating if ``process``);
+        pairs exposed before it stopped but still queued are processed before returning."""
         next_poll = 0.0
         while True:
             self._check(stats)
@@ -305,6 +306,8 @@ class SweepRun:
             if now >= next_poll:
                 reply, _ = self.rig.pantilt.call("position")
                 if not reply.result["moving"]:
+                    if process:
+                        self._process_queued(time.monotonic(), intake, stats)
                     return
                 next_poll = now + POSITION_POLL_S
                 if process and stats.pairs and stats.pairs % 30 == 0:
@@ -312,6 +315,17 @@ class SweepRun:
             pair = self._frames(0.02, intake, stats)
             if pair is not None and process:
                 self._process(pair, stats)
+
+    def _process_queued(self, until: float, intake: _Intake, stats: SweepStats) -> None:
+        """Process the pairs exposed up to monotonic time ``until`` that are still queued."""
+        deadline = time.monotonic() + FRAME_WAIT_S
+        while time.monotonic() < deadline:
+            pair = self._frames(0.1, intake, stats)
+            if pair is not None and pair.timestamp > until:
+                return
+            if pair is not None:
+                self._process(pair, stats)
+                deadline = time.monotonic() + FRAME_WAIT_S
 
     def _capture_still(self) -> tuple[bytes, str]:
         reply, payload = self.rig.still.call("capture", timeout_s=60.0)

@@ -7,13 +7,24 @@ import time
 import uuid
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 import zmq
 
 from sim.rig_cameras import video_cameras
-from station.messaging.sockets import RemoteError
-from station.sweep_plan import CaptureStill, Checkpoint, Laser, Move, Settle
-from station.sweep_run import RigClients, SweepError, SweepRun
+from station.errors import SweepError
+from station.messaging.messages import FrameHeader
+from station.messaging.sockets import RemoteError, push_frame
+from station.sweep_plan import (
+    CaptureStill,
+    Checkpoint,
+    GrabBackground,
+    Laser,
+    Move,
+    Settle,
+    StreamStripes,
+)
+from station.sweep_run import RigClients, SweepRun
 
 
 class FakeDriver:
@@ -104,3 +115,45 @@ def test_a_run_pauses_at_a_checkpoint_until_resumed(rig) -> None:
 def test_a_plan_without_a_still_is_an_error(rig) -> None:
     with pytest.raises(SweepError, match="without capturing the still"):
         SweepRun(rig, video_cameras(), 30.0).execute([Laser(False)])
+
+
+class QueueingPantilt(FakeDriver):
+    """A unit whose frames are all still queued when it reports that it has stopped: on each
+    laser switch it pushes ``pairs`` stereo pairs exposed just after the switch, and after
+    the stripes one pair exposed long after the unit stopped."""
+
+    def __init__(self, endpoint: str, pairs: int, fps: float):
+        super().__init__()
+        self.push = zmq.Context.instance().socket(zmq.PUSH)
+        self.push.connect(endpoint)
+        self.pairs, self.fps, self.index = pairs, fps, 0
+
+    def _push_pairs(self, start: float, count: int) -> None:
+        for i in range(count):
+            for side in ("left", "right"):
+                header = FrameHeader(source=f"driver-{side}", seq=self.index, camera=side,
+                                     index=self.index, timestamp=start + (i + 2) / self.fps,
+                                     height=480, width=640)
+                push_frame(self.push, header, np.zeros((480, 640), np.uint8))
+            self.index += 1
+
+    def call(self, op: str, timeout_s: float | None = None, **args):
+        reply, payload = super().call(op, timeout_s, **args)
+        if op == "laser":  # the pairs are exposed while the switch is confirmed
+            self._push_pairs(reply.result["time"], self.pairs)
+            time.sleep((self.pairs + 3) / self.fps)
+        if op == "position":
+            time.sleep((self.pairs + 5) / self.fps)  # every pair so far was exposed moving
+            self._push_pairs(time.monotonic() + 10.0, 1)
+        return reply, payload
+
+
+def test_pairs_still_queued_when_the_unit_stops_are_all_processed(rig) -> None:
+    fps = 1000.0
+    rig.pantilt = QueueingPantilt(rig.frames.getsockopt_string(zmq.LAST_ENDPOINT), 12, fps)
+    try:
+        result = SweepRun(rig, video_cameras(), fps).execute(
+            [Laser(False), GrabBackground(4), Laser(True), StreamStripes(12), CaptureStill()])
+    finally:
+        rig.pantilt.push.close()
+    assert result.stats.pairs == 12
