@@ -140,9 +140,14 @@ class RigStateReader:
     A writer restarted under the same path (a new file renamed into place) is followed.
     """
 
-    def __init__(self, path: str | os.PathLike[str], max_extrapolation_s: float = 0.05) -> None:
+    def __init__(self, path: str | os.PathLike[str], max_extrapolation_s: float = 0.05,
+                 wait_s: float = 0.0) -> None:
+        """Map ``path``, waiting up to ``wait_s`` for a writer that is starting to create it."""
         self.path = os.fspath(path)
         self.max_extrapolation_s = max_extrapolation_s
+        deadline = time.monotonic() + wait_s
+        while not os.path.exists(self.path) and time.monotonic() < deadline:
+            time.sleep(0.02)
         self._map, self._inode = self._open()
 
     def _open(self) -> tuple[mmap.mmap, int]:

@@ -44,41 +44,6 @@ from processing.errors import InputError
 from processing.json_input import read_json_file
 
 
-def add_calibrate_parser(subparsers: argparse._SubParsersAction) -> None:
-    """Add ``calibrate stereo`` and ``calibrate still`` to the station's subcommands."""
-    calibrate = subparsers.add_parser("calibrate", help="calibrate the cameras from board images")
-    kinds = calibrate.add_subparsers(dest="calibrate_kind", required=True)
-    board_help = ("chessboard:COLSxROWS:SQUARE_MM (inner corners) or "
-                  "charuco:COLSxROWS:SQUARE_MM:MARKER_MM[:DICTIONARY][:legacy] (squares)")
-
-    stereo = kinds.add_parser("stereo", help="calibrate the video pair into calibration.json")
-    stereo.add_argument("--left", required=True, metavar="GLOB", help="left camera images")
-    stereo.add_argument("--right", required=True, metavar="GLOB",
-                        help="right camera images, paired with --left by sorted file name")
-    stereo.add_argument("--board", required=True, help=board_help)
-    stereo.add_argument("-o", "--output", type=Path, required=True, help="calibration.json")
-    stereo.add_argument("--table-view", metavar="IMAGE",
-                        help="a --left image whose board lies on the table: it defines the "
-                             "world frame (default: the left camera frame)")
-    stereo.add_argument("--yaml", type=Path, metavar="FILE", help="also write OpenCV YAML")
-
-    still = kinds.add_parser("still", help="register the still camera into a stereo calibration")
-    still.add_argument("--still", required=True, metavar="GLOB",
-                       help="still camera images of the board, taken with --left and --right")
-    still.add_argument("--left", required=True, metavar="GLOB",
-                       help="left camera images, matched with --still by sorted file name")
-    still.add_argument("--right", required=True, metavar="GLOB",
-                       help="right camera images, matched with --still by sorted file name")
-    still.add_argument("--intrinsics", metavar="GLOB",
-                       help="more still images of the board, for the intrinsics only")
-    still.add_argument("--stereo", type=Path, required=True,
-                       help="calibration.json of the video pair (from calibrate stereo)")
-    still.add_argument("--board", required=True, help=board_help)
-    still.add_argument("-o", "--output", type=Path, required=True,
-                       help="calibration.json with left, right and still (may be --stereo)")
-    still.add_argument("--yaml", type=Path, metavar="FILE", help="also write OpenCV YAML")
-
-
 def _warn(message: str) -> None:
     print(f"station: warning: {message}", file=sys.stderr)
 

@@ -10,7 +10,6 @@ import os
 import signal
 import sys
 import time
-from pathlib import Path
 from typing import Any, TextIO
 
 import zmq
@@ -20,44 +19,9 @@ from station.config import config_or_default, load_config
 from station.home import StationHome
 from station.job_queue import JobQueue
 from station.messaging.sockets import PeerTimeoutError, RequestClient, StatusMonitor
-from station.orchestrator_service import Orchestrator, queue_path
 from station.supervisor import Supervisor, pid_file
 
 FINAL_STATES = ("delivered", "failed", "cancelled")
-
-
-def add_daemon_parsers(subparsers: argparse._SubParsersAction) -> None:
-    up = subparsers.add_parser("up", help="start the whole station in the foreground")
-    up.add_argument("--config", type=Path, help="station TOML (default: the simulated rig)")
-    subparsers.add_parser("down", help="stop the running station cleanly")
-    status = subparsers.add_parser("status", help="processes, laser and queue")
-    status.add_argument("--json", action="store_true")
-    scan = subparsers.add_parser("scan", help="start a scan")
-    scan.add_argument("--title", required=True)
-    scan.add_argument("--operator")
-    scan.add_argument("--notes")
-    scan.add_argument("--wait", action="store_true", help="return once delivered or failed")
-    scan.add_argument("--json", action="store_true", help="last line: the scan as JSON")
-    scan.add_argument("--timeout", type=float, default=900.0, help="--wait limit, seconds")
-    jobs = subparsers.add_parser("jobs", help="list scans")
-    jobs.add_argument("--json", action="store_true")
-    for name in ("retry", "cancel"):
-        command = subparsers.add_parser(name, help=f"{name} a scan")
-        command.add_argument("scan_id")
-    subparsers.add_parser("console", help="interactive shell with a live status line")
-    reprocess = subparsers.add_parser("reprocess", help="restore delivered bags again")
-    reprocess.add_argument("bags", nargs="+", type=Path)
-    config = subparsers.add_parser("config", help="configuration tools")
-    config.add_argument("action", choices=("check",))
-    config.add_argument("file", type=Path)
-    dispatcher = subparsers.add_parser(
-        "dispatcher", help="the job queue, dispatcher and status alone (under systemd)")
-    dispatcher.add_argument("--config", type=Path)
-    for name in ("orchestrator", "worker"):
-        process = subparsers.add_parser(name, help=f"run the {name} process (started by up)")
-        process.add_argument("--config", type=Path)
-        if name == "worker":
-            process.add_argument("--name", required=True)
 
 
 def _supervisor(home: StationHome, timeout_s: float = 3.0) -> RequestClient:
@@ -122,7 +86,7 @@ def run_scan(args: argparse.Namespace, home: StationHome) -> dict[str, Any]:
                               notes=args.notes)[0].result["scan_id"]
     finally:
         client.close()
-    queue = JobQueue(queue_path(home))
+    queue = JobQueue(home.queue)
     monitor = StatusMonitor(zmq.Context.instance(), [home.endpoint("orchestrator", "status")])
     progress = ProgressLine(sys.stderr, enabled=args.wait and not args.json)
     try:
@@ -183,7 +147,7 @@ class ProgressLine:
 
 
 def run_jobs(home: StationHome) -> list[dict[str, Any]]:
-    queue = JobQueue(queue_path(home))
+    queue = JobQueue(home.queue)
     try:
         return [scan.as_json() for scan in queue.scans()]
     finally:
@@ -191,7 +155,7 @@ def run_jobs(home: StationHome) -> list[dict[str, Any]]:
 
 
 def run_retry_or_cancel(action: str, scan_id: str, home: StationHome) -> dict[str, Any]:
-    queue = JobQueue(queue_path(home))
+    queue = JobQueue(home.queue)
     try:
         (queue.retry if action == "retry" else queue.cancel)(scan_id)
         scan = queue.get(scan_id)
@@ -244,6 +208,8 @@ def run_daemon_command(args: argparse.Namespace, home: StationHome) -> int:
     elif args.command == "dispatcher":
         Supervisor(home, config_or_default(args.config), args.config, children=False).run()
     elif args.command == "orchestrator":
+        from station.orchestrator_service import Orchestrator
+
         Orchestrator(home, config_or_default(args.config)).run()
     elif args.command == "worker":
         from station.worker import Worker
@@ -251,6 +217,3 @@ def run_daemon_command(args: argparse.Namespace, home: StationHome) -> int:
         Worker(args.name, home, config_or_default(args.config)).run()
     return 0
 
-
-DAEMON_COMMANDS = ("up", "down", "status", "scan", "jobs", "retry", "cancel", "config",
-                   "reprocess", "console", "dispatcher", "orchestrator", "worker")

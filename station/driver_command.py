@@ -10,7 +10,6 @@ video driver reads a simulated camera that draws the laser where the emulated un
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import logging
 import math
@@ -34,20 +33,11 @@ from station.config import StationConfig, config_or_default
 from station.home import StationHome
 from station.stop_signals import on_stop_signals
 
-DRIVER_KINDS = ("video", "still", "pantilt")
+RIG_WAIT_S = 30.0  # a simulated camera waits this long for the simulated unit to start
 PTU_LIMITS_DEG = ((-158.9, 158.9), (-46.6, 31.0))  # PTU-D46 pan and tilt travel
 
 
-def add_driver_parsers(subparsers: argparse._SubParsersAction) -> None:
-    """Register ``driver`` and ``sim-rig``."""
-    driver = subparsers.add_parser("driver", help="run one device's driver process")
-    driver.add_argument("kind", nargs="?", choices=DRIVER_KINDS,
-                        help="device kind (default: from the name: left and right are video)")
-    driver.add_argument("--name", required=True,
-                        help="device name: left or right (video), still, pantilt")
-    driver.add_argument("--config", type=Path, help="station TOML (default: simulated rig)")
-    rig = subparsers.add_parser("sim-rig", help="run the simulated pan/tilt unit")
-    rig.add_argument("--config", type=Path, help="station TOML (default: simulated rig)")
+
 
 
 def driver_kind(kind: str | None, name: str) -> str:
@@ -88,10 +78,14 @@ def video_device(config: StationConfig, home: StationHome, name: str,
         assert sim is not None  # StationConfig validation
         camera = video_cameras()[0 if name == "left" else 1]
         rig = dataclasses.replace(DEFAULT_RIG, origin=sim.laser_origin_mm)
-        source = SimulatedVideoSource(sim.scene, camera, RigStateReader(home.sim / "ptu.state").at,
+        # The scene is loaded first, the rig's state opened after (waiting for the simulated
+        # unit if it is still starting); frames, which read it, come only later.
+        rig_state: list[RigStateReader] = []
+        source = SimulatedVideoSource(sim.scene, camera, lambda t: rig_state[0].at(t),
                                       fps=settings.fps, time_scale=sim.time_scale, rig=rig,
                                       seed=0 if name == "left" else 1, start_time=0.0,
                                       name=name)
+        rig_state.append(RigStateReader(home.sim / "ptu.state", wait_s=RIG_WAIT_S))
     return VideoDevice(process_name("video", name), name, source,
                        home.endpoint(process_name("video", name), "frames"), context)
 

@@ -37,6 +37,17 @@ class StationHome:
         return self.root / "run"
 
     @property
+    def queue(self) -> Path:
+        """The job queue's SQLite database."""
+        return self.root / "queue.sqlite"
+
+    def watch(self, configured: Path | None = None) -> Path:
+        """The archivists' watch folder: the configured one, else HOME/watch (created)."""
+        folder = Path(configured) if configured else self.root / "watch"
+        folder.mkdir(parents=True, exist_ok=True)
+        return folder
+
+    @property
     def sim(self) -> Path:
         """Where the simulated rig publishes its devices (pty links, shared state)."""
         return self.run / "sim"

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import logging
 import threading
-from pathlib import Path
 from typing import Any
 
 import zmq
@@ -28,17 +27,13 @@ log = logging.getLogger(__name__)
 NAME = "orchestrator"
 
 
-def queue_path(home: StationHome) -> Path:
-    return home.root / "queue.sqlite"
-
-
 class Orchestrator:
     """Scan requests in, bundles into the queue."""
 
     def __init__(self, home: StationHome, config: StationConfig):
         self.home = home
         self.config = config
-        self.queue = JobQueue(queue_path(home))
+        self.queue = JobQueue(home.queue)
         self.stopping = threading.Event()
         self.current: str | None = None
         self._thread: threading.Thread | None = None
@@ -63,7 +58,7 @@ class Orchestrator:
         return {"scan_id": scan_id, "state": "scanning"}
 
     def _sweep(self, scan_id: str, title: str, operator: str | None, notes: str | None) -> None:
-        queue = JobQueue(queue_path(self.home))  # this thread's own connection
+        queue = JobQueue(self.home.queue)  # this thread's own connection
         bundle = self.home.root / "bundles" / scan_id
         try:
             scan_to_bundle(self.config, self.home, self.publisher, scan_id=scan_id, title=title,

@@ -85,22 +85,42 @@ def _check_alive(processes: dict[str, subprocess.Popen]) -> None:
                                f"{last_line(process.log)}")
 
 
-def launch_rig(home: StationHome, config_path: Path, config: StationConfig,
-               timeout_s: float = 60.0) -> dict[str, subprocess.Popen]:
-    """Start the (simulated) rig and the drivers, and wait until all are running."""
-    processes: dict[str, subprocess.Popen] = {}
-    try:
-        if config.sim is not None:
-            state = home.sim / "ptu.state"
-            state.unlink(missing_ok=True)
-            processes["sim-rig"] = station_process(home, config_path, "sim-rig")
+SIM_RIG = ("sim-rig",)
+NEEDS_RIG = "driver-pantilt"  # opens the simulated unit's pseudo-terminal when it starts
 
+
+def start_processes(home: StationHome, config_path: Path | None,
+                    commands: dict[str, tuple[str, ...]], timeout_s: float = 60.0
+                    ) -> dict[str, subprocess.Popen]:
+    """Start every process of ``commands`` (name: station sub-command) at once, except that
+    the pan/tilt driver waits for a simulated rig among them to publish its unit. The
+    simulated cameras wait for the rig themselves, after loading their scene."""
+    processes: dict[str, subprocess.Popen] = {}
+    state = home.sim / "ptu.state"
+    try:
+        if "sim-rig" in commands:
+            state.unlink(missing_ok=True)
+        for name, command in commands.items():
+            if not (name == NEEDS_RIG and "sim-rig" in commands):
+                processes[name] = station_process(home, config_path, *command)
+        if NEEDS_RIG in commands and NEEDS_RIG not in processes:
             def rig_ready() -> bool:
                 _check_alive(processes)
                 return state.exists()
             wait_until(rig_ready, timeout_s, "the simulated rig")
-        for name, command in DRIVER_COMMANDS.items():
-            processes[name] = station_process(home, config_path, *command)
+            processes[NEEDS_RIG] = station_process(home, config_path, *commands[NEEDS_RIG])
+    except BaseException:
+        stop_all(processes)
+        raise
+    return processes
+
+
+def launch_rig(home: StationHome, config_path: Path, config: StationConfig,
+               timeout_s: float = 60.0) -> dict[str, subprocess.Popen]:
+    """Start the (simulated) rig and the drivers, and wait until all are running."""
+    commands = ({"sim-rig": SIM_RIG} if config.sim is not None else {}) | DRIVER_COMMANDS
+    processes = start_processes(home, config_path, commands, timeout_s)
+    try:
         wait_running(home, processes, timeout_s)
     except BaseException:
         stop_all(processes)
@@ -124,10 +144,13 @@ def wait_running(home: StationHome, processes: dict[str, subprocess.Popen],
         monitor.close()
 
 
-def stop_all(processes: dict[str, subprocess.Popen], timeout_s: float = 20.0) -> None:
+def stop_all(processes: dict[str, subprocess.Popen], timeout_s: float = 20.0,
+             meanwhile: Callable[[], object] = lambda: time.sleep(0.05)) -> None:
     """Stop every process with SIGTERM in stages, each stage at once: the orchestrator, the
     workers, the drivers, then the simulated rig (so the laser is off before its driver
-    goes, and the drivers before the unit they talk to)."""
+    goes, and the drivers before the unit they talk to). A stage still running after
+    ``timeout_s`` is killed; ``meanwhile`` is called while waiting (the supervisor goes on
+    answering its workers)."""
     stages = [[n for n in processes if n == "orchestrator"],
               [n for n in processes if n.startswith("worker-")],
               [n for n in processes if n.startswith("driver-")],
@@ -138,9 +161,10 @@ def stop_all(processes: dict[str, subprocess.Popen], timeout_s: float = 20.0) ->
         running = [processes[n] for n in stage if processes[n].poll() is None]
         for process in running:
             process.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + timeout_s
+        while any(p.poll() is None for p in running) and time.monotonic() < deadline:
+            meanwhile()
         for process in running:
-            try:
-                process.wait(timeout=timeout_s)
-            except subprocess.TimeoutExpired:
+            if process.poll() is None:
                 process.kill()
                 process.wait()

@@ -18,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from processing.cloud_smoothing import DEFAULT_SMOOTHING, SmoothingOptions, smooth_cloud
+from processing.cloud_smoothing import DEFAULT_SMOOTHING, smooth_cloud
 from processing.errors import InputError
 from processing.ply_writer import write_ply_points
 from processing.point_colours import point_colours
-from processing.stripe_peaks import DEFAULT_PEAKS, PEAK_METHODS, PeakOptions
+from processing.stripe_peaks import DEFAULT_PEAKS, PeakOptions
 from processing.stripe_stereo import (
     DEFAULT_STEREO,
     StereoOptions,
@@ -32,28 +32,6 @@ from processing.stripe_stereo import (
 )
 from station.scan_bundle import read_rgb_image
 from station.sweep_recording import SweepRecording, load_sweep
-
-
-def add_reconstruct_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Register the ``reconstruct`` sub-command."""
-    parser = subparsers.add_parser("reconstruct", help="point cloud from a sweep recording")
-    parser.add_argument("sweep", type=Path, help="sweep recording directory")
-    parser.add_argument("-o", "--output", type=Path, required=True, help="output cloud.ply")
-    parser.add_argument("--peak", choices=PEAK_METHODS, default=PeakOptions.method,
-                        help=f"subpixel stripe peak estimator (default {PeakOptions.method})")
-    parser.add_argument("--max-reprojection", type=float,
-                        default=StereoOptions.max_reprojection_px,
-                        help="largest reprojection error kept, pixels "
-                             f"(default {StereoOptions.max_reprojection_px:g})")
-    parser.add_argument("--smoothing-radius", type=float, default=SmoothingOptions.radius_mm,
-                        help="neighbourhood of the crease-preserving cloud smoothing, mm "
-                             f"(default {SmoothingOptions.radius_mm:g})")
-    parser.add_argument("--no-smoothing", action="store_true",
-                        help="write the triangulated points as they are")
-    parser.add_argument("--still", type=Path, metavar="IMAGE",
-                        help="colour the points from this still image (needs cameras.still "
-                             "in the sweep's calibration.json)")
-    return parser
 
 
 def reconstruct_sweep(sweep: SweepRecording, peaks: PeakOptions = DEFAULT_PEAKS,

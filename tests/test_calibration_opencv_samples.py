@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 
 from calibration.calibration_file import load_calibration
-from station.calibrate_command import add_calibrate_parser, run_calibrate
+from station.calibrate_command import run_calibrate
+from station.command_parsers import add_calibrate_parser
 
 SAMPLES = Path("/usr/share/doc/opencv-doc/examples/data")
 

@@ -19,7 +19,8 @@ from sim.render import locate_pixels
 from sim.rig_cameras import video_cameras
 from sim.scenes import make_scene
 from sim.sweep import write_sweep
-from station.reconstruct_command import add_reconstruct_parser, run_reconstruct
+from station.command_parsers import add_reconstruct_parser
+from station.reconstruct_command import run_reconstruct
 from station.sweep_recording import SweepFrame, load_sweep
 
 STRIPES = 8

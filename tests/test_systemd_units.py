@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from station import sd_notify
-from station.cli import build_parser
+from station.command_parsers import build_parser
 
 UNITS = Path(__file__).resolve().parents[1] / "systemd"
 INSTANCES = ["station.target", "station-queue.service", "station-orchestrator.service",

@@ -203,11 +203,7 @@ def test_rig_state_is_never_torn_across_processes(tmp_path):
     writer = subprocess.Popen([sys.executable, "-c", WRITER, str(path)], stdin=subprocess.PIPE,
                               cwd=os.path.dirname(os.path.dirname(__file__)))
     try:
-        deadline = time.monotonic() + 10.0
-        while not path.exists():
-            assert writer.poll() is None and time.monotonic() < deadline
-            time.sleep(0.01)
-        with RigStateReader(path) as reader:
+        with RigStateReader(path, wait_s=10.0) as reader:  # waits for the writer to start
             seen = set()
             end = time.monotonic() + 0.3
             while time.monotonic() < end:
@@ -224,6 +220,10 @@ def test_rig_state_reader_rejects_missing_and_foreign_files(tmp_path):
     with pytest.raises(DeviceError, match="no rig state file") as error:
         RigStateReader(missing)
     assert str(missing) in str(error.value)
+    start = time.monotonic()
+    with pytest.raises(DeviceError, match="no rig state file"):
+        RigStateReader(missing, wait_s=0.2)
+    assert time.monotonic() - start >= 0.2
     foreign = tmp_path / "foreign.state"
     foreign.write_bytes(b"\x00" * 200)
     with pytest.raises(DeviceError, match="not a rig state file") as error:
