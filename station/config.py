@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
-from typing import Literal
+from typing import Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from processing.errors import InputError
 
 VIDEO_NAMES = ("left", "right")
+Section = TypeVar("Section", bound=BaseModel)
 
 
 class _Section(BaseModel):
@@ -107,6 +108,55 @@ class SimConfig(_Section):
     still_latency_s: float = Field(0.5, ge=0)
 
 
+def _tcp_with_keys(endpoint: str, keys: dict[str, Path | None], key: str) -> None:
+    """A tcp:// endpoint; beyond the loopback interface every CURVE key file is required."""
+    from station.messaging.sockets import EndpointError, is_local
+
+    if not endpoint.startswith("tcp://"):
+        raise ValueError(f"{key}: {endpoint!r} is not a tcp:// endpoint")
+    try:
+        local = is_local(endpoint)
+    except EndpointError as exc:
+        raise ValueError(f"{key}: {exc}") from None
+    missing = [name for name, value in keys.items() if value is None]
+    if missing and not local:
+        raise ValueError(f"{missing[0]} is required: {endpoint} is beyond the loopback "
+                         "interface, so it needs CURVE keys")
+
+
+class DispatcherConfig(_Section):
+    """Workers on other machines: the dispatcher also answers them on a tcp endpoint, with
+    CURVE encryption and only the clients whose public keys are in ``curve_clients_dir``."""
+
+    bind: str  # e.g. tcp://0.0.0.0:5570
+    curve_secret_file: Path | None = None  # the station's secret certificate
+    curve_clients_dir: Path | None = None  # public certificates of the authorised workers
+
+    @model_validator(mode="after")
+    def _keys(self) -> DispatcherConfig:
+        _tcp_with_keys(self.bind, {"dispatcher.curve_secret_file": self.curve_secret_file,
+                                   "dispatcher.curve_clients_dir": self.curve_clients_dir},
+                       "dispatcher.bind")
+        return self
+
+
+class RemoteConfig(_Section):
+    """This machine only processes: its workers take jobs from a station's dispatcher, fetch
+    the bundles and send the restorations back for delivery."""
+
+    dispatcher: str  # e.g. tcp://station.lab:5570
+    curve_secret_file: Path | None = None  # this worker machine's secret certificate
+    curve_server_public_file: Path | None = None  # the station's public certificate
+
+    @model_validator(mode="after")
+    def _keys(self) -> RemoteConfig:
+        _tcp_with_keys(self.dispatcher,
+                       {"remote.curve_secret_file": self.curve_secret_file,
+                        "remote.curve_server_public_file": self.curve_server_public_file},
+                       "remote.dispatcher")
+        return self
+
+
 class StationConfig(_Section):
     """The whole file."""
 
@@ -116,12 +166,18 @@ class StationConfig(_Section):
     pantilt: PanTiltConfig = PanTiltConfig()
     sweep: SweepConfig = SweepConfig()
     sim: SimConfig | None = None
-    workers: int = Field(1, ge=1, le=16)
+    workers: int = Field(1, ge=0, le=16)  # 0 only with [dispatcher]: remote workers only
     watch: Path | None = None  # the archivists' watch folder; default HOME/watch
     job_lease_s: float = Field(30.0, gt=0)  # a worker silent this long loses its job
+    dispatcher: DispatcherConfig | None = None
+    remote: RemoteConfig | None = None
 
     @model_validator(mode="after")
     def _complete(self) -> StationConfig:
+        if self.remote is not None:
+            return self  # a processing machine: no rig of its own
+        if self.workers == 0 and self.dispatcher is None:
+            raise ValueError("workers: 0 leaves nothing to process scans without [dispatcher]")
         missing = [name for name in VIDEO_NAMES if name not in self.video]
         if missing:
             raise ValueError(f"video.{missing[0]} is required")
@@ -172,11 +228,19 @@ def load_config(path: Path) -> StationConfig:
         if first["type"] != "value_error" and not isinstance(first.get("input"), dict):
             message = f"{first.get('input')!r}: {message}"  # the value, then what is allowed
         raise InputError(path, f"{where}: {message}" if where else message) from None
-    for key in ("calibration", "watch"):
-        value = getattr(config, key)
-        if value is not None and not value.is_absolute():
-            config = config.model_copy(update={key: path.parent / value})
-    return config
+    return _relative_to(config, path.parent)
+
+
+def _relative_to(section: Section, folder: Path) -> Section:
+    """``section`` with its relative Path values (in sub-sections too) made relative to
+    ``folder``, the configuration file's."""
+    update: dict[str, object] = {}
+    for key, value in section:
+        if isinstance(value, Path) and not value.is_absolute():
+            update[key] = folder / value
+        elif isinstance(value, BaseModel):
+            update[key] = _relative_to(value, folder)
+    return section.model_copy(update=update)
 
 
 def config_or_default(path: Path | None) -> StationConfig:

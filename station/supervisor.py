@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
 import subprocess
 import time
 from collections import deque
@@ -22,12 +23,24 @@ from typing import Any
 import zmq
 
 from station import sd_notify
-from station.config import StationConfig
+from station.config import DispatcherConfig, StationConfig
+from station.folder_transfer import pack_folder, unpack_folder
 from station.home import StationHome
-from station.job_queue import JobQueue
-from station.messaging.sockets import ControlServer, StatusMonitor, StatusPublisher
-from station.orchestrator_service import queue_path
-from station.process_launcher import DRIVER_COMMANDS, station_process, stop_all, wait_running
+from station.job_queue import JobQueue, Scan
+from station.messaging.sockets import (
+    ControlServer,
+    CurveKeys,
+    StatusMonitor,
+    StatusPublisher,
+)
+from station.process_launcher import (
+    DRIVER_COMMANDS,
+    SIM_RIG,
+    start_processes,
+    station_process,
+    stop_all,
+    wait_running,
+)
 from station.stop_signals import on_stop_signals
 
 log = logging.getLogger(__name__)
@@ -53,7 +66,7 @@ class Supervisor:
         self.stopping = False
         self.commands: dict[str, tuple[str, ...]] = {}
         if config.sim is not None:
-            self.commands["sim-rig"] = ("sim-rig",)
+            self.commands["sim-rig"] = SIM_RIG
         self.commands.update(DRIVER_COMMANDS)
         self.commands["orchestrator"] = ("orchestrator",)
         for i in range(1, config.workers + 1):
@@ -61,14 +74,33 @@ class Supervisor:
         self.processes: dict[str, subprocess.Popen] = {}
         self.states: dict[str, str] = {name: "starting" for name in self.commands}
         self.restarts: dict[str, deque[float]] = {name: deque() for name in self.commands}
-        self.queue = JobQueue(queue_path(home), lease_s=config.job_lease_s)
+        self.queue = JobQueue(home.queue, lease_s=config.job_lease_s)
+        self.sessions: dict[str, str] = {}  # worker session: the scan last handed to it
         context = zmq.Context.instance()
         self.publisher = StatusPublisher(context, home.endpoint(NAME, "status"), NAME)
         self.server = ControlServer(context, home.endpoint(NAME, "control"), NAME, {
             "take": self.take, "renew": self.renew, "done": self.done, "failed": self.failed,
             "status": self.status, "down": self.down})
+        self.remote_server = self._remote_server(context, config.dispatcher)
         self.monitor = StatusMonitor(context, [home.endpoint(n, "status")
                                                for n in self.commands if n != "sim-rig"])
+
+    def _remote_server(self, context: zmq.Context, dispatcher: DispatcherConfig | None
+                       ) -> ControlServer | None:
+        """The dispatcher's endpoint for workers on other machines, if configured: the
+        workers' operations only, CURVE-authenticated beyond the loopback interface."""
+        if dispatcher is None:
+            return None
+        curve = None if dispatcher.curve_secret_file is None else CurveKeys(
+            dispatcher.curve_secret_file, clients_dir=dispatcher.curve_clients_dir)
+        return ControlServer(context, dispatcher.bind, NAME, {
+            "take": self.take, "renew": self.renew, "done": self.done, "failed": self.failed,
+            "fetch": self.fetch, "deliver": self.deliver}, curve=curve)
+
+    def _serve(self, timeout_s: float) -> None:
+        self.server.serve_one(timeout_s)
+        if self.remote_server is not None:
+            self.remote_server.serve_one(0.0)
 
     def _start(self, name: str) -> None:
         self.processes[name] = station_process(self.home, self.config_path, *self.commands[name])
@@ -77,28 +109,58 @@ class Supervisor:
         """Start every child and wait until the drivers run."""
         if not self.children:
             return
-        if "sim-rig" in self.commands:
-            state = self.home.sim / "ptu.state"
-            state.unlink(missing_ok=True)
-            self._start("sim-rig")
-            deadline = time.monotonic() + STARTUP_TIMEOUT_S
-            while not state.exists():
-                if time.monotonic() > deadline or self.processes["sim-rig"].poll() is not None:
-                    raise RuntimeError("the simulated rig did not start")
-                time.sleep(0.02)
-            self.states["sim-rig"] = "running"
-        for name in self.commands:
-            if name != "sim-rig":
-                self._start(name)
+        self.processes.update(start_processes(self.home, self.config_path, self.commands,
+                                              STARTUP_TIMEOUT_S))
         wait_running(self.home, {n: p for n, p in self.processes.items()
                                  if n in DRIVER_COMMANDS}, STARTUP_TIMEOUT_S)
 
     # Dispatcher (workers' requests)
-    def take(self, worker: str) -> dict[str, Any]:
-        scan = self.queue.take(worker)
+    def take(self, worker: str, session: str | None = None) -> dict[str, Any]:
+        """The next job for ``worker``. A job already handed to this same worker process
+        (``session``), whose reply it never received, is handed to it again rather than
+        left to its lease; a job held under an earlier session (a worker that restarted)
+        waits for its lease to expire, so it counts as a new attempt."""
+        held = self.sessions.get(session) if session else None
+        scan = self.queue.get(held) if held else None
+        if scan is None or scan.state != "processing" or scan.worker != worker \
+                or not self.queue.renew(scan.scan_id, worker):
+            scan = self.queue.take(worker)
         if scan is None:
             return {}
+        if session:
+            self.sessions[session] = scan.scan_id
+        return self._job(scan)
+
+    @staticmethod
+    def _job(scan: Scan) -> dict[str, Any]:
         return {**scan.as_json(), "bundle": scan.bundle, "notes": scan.notes}
+
+    def _held(self, scan_id: str, worker: str) -> Scan:
+        scan = self.queue.get(scan_id)
+        if scan is None or scan.state != "processing" or scan.worker != worker:
+            raise RuntimeError(f"scan {scan_id} is not being processed by {worker}")
+        return scan
+
+    def fetch(self, scan_id: str, worker: str) -> tuple[dict[str, Any], bytes]:
+        """A remote worker's job's bundle, as one payload."""
+        return {"scan_id": scan_id}, pack_folder(Path(self._held(scan_id, worker).bundle))
+
+    def deliver(self, scan_id: str, worker: str, payload: memoryview) -> dict[str, Any]:
+        """Bag a remote worker's restoration (station process's OUTDIR, as one payload) into
+        the watch folder here, as a local worker would."""
+        from station.bag_delivery import deliver
+
+        scan = self._held(scan_id, worker)
+        work = self.home.root / "work" / f"{scan_id}.{worker}"
+        shutil.rmtree(work, ignore_errors=True)
+        try:
+            restored = unpack_folder(payload, work, f"{worker}'s restoration of {scan_id}")
+            bag = deliver(self._job(scan), Path(scan.bundle), restored,
+                          self.home.watch(self.config.watch))
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+        self.queue.delivered(scan_id, bag)
+        return {"bag": str(bag)}
 
     def renew(self, scan_id: str, worker: str) -> dict[str, Any]:
         return {"renewed": self.queue.renew(scan_id, worker)}
@@ -168,7 +230,7 @@ class Supervisor:
             next_expiry = 0.0
             while not self.stopping:
                 watchdog.ping()
-                self.server.serve_one(0.05)
+                self._serve(0.05)
                 self.monitor.poll(0.0)
                 self._supervise()
                 if time.monotonic() > next_expiry:
@@ -176,8 +238,10 @@ class Supervisor:
                     next_expiry = time.monotonic() + 1.0
         finally:
             self.publisher.state = "stopped"
-            stop_all(self.processes)
+            stop_all(self.processes, meanwhile=lambda: self._serve(0.05))
             self.server.close()
+            if self.remote_server is not None:
+                self.remote_server.close()
             self.monitor.close()
             self.publisher.close()
             self.queue.close()

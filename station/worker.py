@@ -14,6 +14,7 @@ import logging
 import shutil
 import threading
 import time
+import uuid
 from pathlib import Path
 from typing import Any
 
@@ -24,8 +25,10 @@ from processing.errors import InputError
 from processing.pipeline import RestoreOptions
 from station.bag_delivery import deliver
 from station.config import StationConfig
+from station.folder_transfer import pack_folder, unpack_folder
 from station.home import StationHome
 from station.messaging.sockets import (
+    CurveKeys,
     PeerTimeoutError,
     RemoteError,
     RequestClient,
@@ -35,12 +38,8 @@ from station.process_command import run_process
 from station.process_lifecycle import running
 
 log = logging.getLogger(__name__)
-IDLE_S = 0.5
-
-
-def watch_folder(config: StationConfig, home: StationHome) -> Path:
-    """The configured watch folder, else HOME/watch."""
-    return Path(config.watch) if config.watch else home.root / "watch"
+IDLE_S = 0.1  # between asks for a job while the queue is empty
+TRANSFER_S = 120.0  # a bundle or a restoration between machines
 
 
 class Worker:
@@ -53,8 +52,18 @@ class Worker:
         self.config = config
         self.context = context or zmq.Context.instance()
         self.stopping = threading.Event()
-        self.endpoint = home.endpoint("supervisor", "control")
-        self.client = RequestClient(self.context, self.endpoint, name, timeout_s=5.0)
+        self.session = uuid.uuid4().hex  # this process's asks for jobs, told apart from a
+        # restarted worker's of the same name
+        remote = config.remote
+        self.endpoint = home.endpoint("supervisor", "control") if remote is None \
+            else remote.dispatcher
+        self.curve = None if remote is None or remote.curve_secret_file is None else \
+            CurveKeys(remote.curve_secret_file,
+                      server_public_file=remote.curve_server_public_file)
+        # One short attempt per ask, so a stop is noticed within a second when the dispatcher
+        # is gone; reports retry on their own (_report).
+        self.client = RequestClient(self.context, self.endpoint, name, timeout_s=1.0,
+                                    retries=0, curve=self.curve)
         self.publisher = StatusPublisher(self.context, home.endpoint(name, "status"), name)
 
     def run(self) -> None:
@@ -63,7 +72,8 @@ class Worker:
                 while not self.stopping.is_set():
                     watchdog.ping()
                     try:
-                        job = self.client.call("take", worker=self.name)[0].result
+                        job = self.client.call("take", worker=self.name,
+                                               session=self.session)[0].result
                     except PeerTimeoutError:
                         log.warning("%s: the dispatcher does not answer", self.name)
                         job = {}
@@ -82,7 +92,7 @@ class Worker:
         renewer.start()
         try:
             bag = self.process(job)
-        except (InputError, DeviceError, OSError, ValueError) as exc:
+        except (InputError, DeviceError, OSError, ValueError, RemoteError) as exc:
             done.set()
             self._report("failed", scan_id=job["scan_id"], worker=self.name, reason=str(exc))
             return
@@ -92,19 +102,33 @@ class Worker:
         self._report("done", scan_id=job["scan_id"], worker=self.name, bag=str(bag))
 
     def process(self, job: dict[str, Any]) -> Path:
-        """Restore the bundle and deliver its bag; returns the bag."""
-        work = self.home.root / "work" / job["scan_id"]
+        """Restore the bundle and deliver its bag; returns the bag. On a processing machine
+        (``[remote]``) the bundle is fetched from the dispatcher and the restoration sent
+        back to it, which delivers the bag on the station."""
+        scan_id = job["scan_id"]
+        work = self.home.root / "work" / scan_id
         if work.exists():
             shutil.rmtree(work)
-        run_process(Path(job["bundle"]), work, RestoreOptions(), save_intermediates=True)
-        watch = watch_folder(self.config, self.home)
-        watch.mkdir(parents=True, exist_ok=True)
-        bag = deliver(job, Path(job["bundle"]), work, watch)
-        shutil.rmtree(work, ignore_errors=True)
-        return bag
+        try:
+            if self.config.remote is None:
+                run_process(Path(job["bundle"]), work, RestoreOptions(), save_intermediates=True)
+                return deliver(job, Path(job["bundle"]), work,
+                               self.home.watch(self.config.watch))
+            _, payload = self.client.call("fetch", scan_id=scan_id, worker=self.name,
+                                          timeout_s=TRANSFER_S)
+            bundle = unpack_folder(payload or b"", work / "bundle",
+                                   f"{self.endpoint}: the bundle of {scan_id}")
+            run_process(bundle, work / "restored", RestoreOptions(), save_intermediates=True)
+            reply, _ = self.client.call("deliver", scan_id=scan_id, worker=self.name,
+                                        payload=pack_folder(work / "restored"),
+                                        timeout_s=TRANSFER_S)
+            return Path(reply.result["bag"])
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
 
     def _renew(self, scan_id: str, done: threading.Event) -> None:
-        client = RequestClient(self.context, self.endpoint, self.name, timeout_s=5.0)
+        client = RequestClient(self.context, self.endpoint, self.name, timeout_s=5.0,
+                               curve=self.curve)
         try:
             while not done.wait(self.config.job_lease_s / 4):
                 try:

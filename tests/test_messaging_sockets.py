@@ -61,6 +61,7 @@ def echo_handlers() -> dict:
         raise ValueError("laser interlock open")
     return {"echo": lambda **args: {"args": args},
             "image": lambda: ({"name": "x.png"}, b"abc"),
+            "upload": lambda name, payload: {"name": name, "size": len(bytes(payload))},
             "fail": fail}
 
 
@@ -72,6 +73,8 @@ def test_requests_get_replies_errors_and_payloads(context, tmp_path: Path) -> No
         assert reply.result == {"args": {"value": 3}} and payload is None
         reply, payload = client.call("image")
         assert bytes(payload) == b"abc" and reply.result["name"] == "x.png"
+        reply, _ = client.call("upload", name="bag", payload=b"\x00" * 100_000)
+        assert reply.result == {"name": "bag", "size": 100_000}
         with pytest.raises(RemoteError, match="laser interlock open"):
             client.call("fail")
         with pytest.raises(RemoteError, match="unknown operation 'nope'"):

@@ -52,6 +52,7 @@ class Request(_Header):
     kind: Literal["request"] = "request"
     op: str = Field(min_length=1, max_length=64)
     args: dict[str, Any] = Field(default_factory=dict)
+    payload_bytes: int = Field(0, ge=0, le=MAX_PAYLOAD_BYTES)  # size of the buffer part
 
 
 class Reply(_Header):
@@ -97,7 +98,7 @@ class Event(_Header):
 Message = Annotated[Heartbeat | Request | Reply | FrameHeader | Event,
                     Field(discriminator="kind")]
 _MESSAGE = TypeAdapter(Message)
-WITH_PAYLOAD = (FrameHeader, Reply)
+WITH_PAYLOAD = (FrameHeader, Request, Reply)
 
 
 def encode(message: _Header, payload: bytes | memoryview | np.ndarray | None = None

@@ -170,14 +170,16 @@ class RequestClient:
         self._socket.setsockopt(zmq.REQ_RELAXED, 1)
         self._socket.setsockopt(zmq.REQ_CORRELATE, 1)
 
-    def call(self, op: str, timeout_s: float | None = None, **args: Any
+    def call(self, op: str, timeout_s: float | None = None, payload: Any = None, **args: Any
              ) -> tuple[Reply, memoryview | None]:
-        """Send request ``op`` and wait for its reply; raises PeerTimeoutError after the retries and
-        RemoteError if the peer answers with an error."""
+        """Send request ``op`` (with a raw ``payload`` if given) and wait for its reply; raises
+        PeerTimeoutError after the retries and RemoteError if the peer answers with an error."""
         timeout = self.timeout_s if timeout_s is None else timeout_s
+        size = 0 if payload is None else memoryview(payload).nbytes
         for _ in range(self.retries + 1):
-            request = Request(source=self.source, seq=self._sequence(), op=op, args=args)
-            self._socket.send_multipart(encode(request))
+            request = Request(source=self.source, seq=self._sequence(), op=op, args=args,
+                              payload_bytes=size)
+            self._socket.send_multipart(encode(request, payload), copy=False)
             deadline = time.monotonic() + timeout
             while (left := deadline - time.monotonic()) > 0:
                 if not self._socket.poll(int(left * 1000) + 1):
@@ -201,8 +203,9 @@ Handler = Callable[..., tuple[dict[str, Any], Any] | dict[str, Any]]
 
 
 class ControlServer:
-    """Answers requests by calling ``handlers[op](**args)``, which return a result dict or
-    (result dict, payload). Handler exceptions become error replies with their message."""
+    """Answers requests by calling ``handlers[op](**args)`` (with ``payload=`` the request's
+    raw buffer, if it has one), which return a result dict or (result dict, payload).
+    Handler exceptions become error replies with their message."""
 
     def __init__(self, context: zmq.Context, endpoint: str, source: str,
                  handlers: dict[str, Handler], curve: CurveKeys | None = None):
@@ -219,13 +222,14 @@ class ControlServer:
         if received is None or not isinstance(received[0], Request):
             self._reply(0, ok=False, error="malformed or unexpected message")
             return True
-        request = received[0]
+        request, payload = received
         handler = self.handlers.get(request.op)
         if handler is None:
             self._reply(request.seq, ok=False, error=f"unknown operation {request.op!r}")
             return True
         try:
-            outcome = handler(**request.args)
+            outcome = handler(**request.args) if payload is None else \
+                handler(**request.args, payload=payload)
         except Exception as exc:  # the error goes back to the caller, the server carries on
             log.warning("%s: %s failed: %s", self.source, request.op, exc)
             self._reply(request.seq, ok=False, error=str(exc) or type(exc).__name__)

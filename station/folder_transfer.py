@@ -1,0 +1,37 @@
+"""Folders sent as one message payload: a scan bundle to a worker on another machine, and
+its restoration back to the station (an uncompressed tar; the images are compressed already
+or are archival masters that must not be touched)."""
+
+from __future__ import annotations
+
+import io
+import tarfile
+from pathlib import Path
+
+from processing.errors import InputError
+
+
+def pack_folder(folder: Path) -> bytes:
+    """The files under ``folder`` (names relative to it) as tar bytes."""
+    buffer = io.BytesIO()
+    with tarfile.open(fileobj=buffer, mode="w") as tar:
+        for path in sorted(Path(folder).rglob("*")):
+            if path.is_file():
+                tar.add(path, arcname=path.relative_to(folder).as_posix(), recursive=False)
+    return buffer.getvalue()
+
+
+def unpack_folder(data: bytes | memoryview, target: Path, what: str) -> Path:
+    """Extract tar bytes into the new folder ``target``; anything but plain files and folders
+    inside it (links, devices, absolute or parent paths) is refused, naming ``what``."""
+    target = Path(target)
+    target.mkdir(parents=True)
+    try:
+        with tarfile.open(fileobj=io.BytesIO(bytes(data)), mode="r:") as tar:
+            for member in tar.getmembers():
+                if not (member.isfile() or member.isdir()):
+                    raise InputError(what, f"{member.name}: not a plain file")
+            tar.extractall(target, filter="data")
+    except (tarfile.TarError, ValueError) as exc:
+        raise InputError(what, f"not a folder archive: {exc}") from None
+    return target
