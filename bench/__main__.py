@@ -21,6 +21,7 @@ BENCHMARKS = {
     "stripe": "bench.stripe_accuracy",
     "calibration": "bench.calibration_accuracy",
     "sweep": "bench.sweep_timing",
+    "station": "bench.station_timing",
 }
 OUT = Path(__file__).resolve().parent / "out"
 

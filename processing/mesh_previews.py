@@ -17,13 +17,14 @@ PREVIEW_PX = 2048  # longest side of a preview
 def mesh_overlay(image: np.ndarray, faces: np.ndarray, pixels: np.ndarray) -> np.ndarray:
     """``image`` (H, W, 3 or 4) float in [0, 1], reduced to at most PREVIEW_PX, as RGB with
     the edges of ``faces`` (m, 3) drawn at vertex ``pixels`` (n, 2) of the full image."""
-    rgb = np.clip(image[..., :3], 0.0, 1.0).astype(np.float32)
-    if image.shape[-1] == 4:  # off-page pixels white
-        alpha = image[..., 3:4].astype(np.float32)
-        rgb = rgb * alpha + (1.0 - alpha)
     scale = min(1.0, PREVIEW_PX / max(image.shape[:2]))
-    canvas = np.ascontiguousarray(cv2.resize(rgb, None, fx=scale, fy=scale,
-                                             interpolation=cv2.INTER_AREA) if scale < 1 else rgb)
+    reduced = cv2.resize(image.astype(np.float32), None, fx=scale, fy=scale,
+                         interpolation=cv2.INTER_AREA) if scale < 1 else image.astype(np.float32)
+    rgb = np.clip(reduced[..., :3], 0.0, 1.0)
+    if image.shape[-1] == 4:  # off-page pixels white
+        alpha = np.clip(reduced[..., 3:4], 0.0, 1.0)
+        rgb = rgb * alpha + (1.0 - alpha)
+    canvas = np.ascontiguousarray(rgb)
     fixed = np.round(np.asarray(pixels, dtype=np.float64)[faces] * scale * (1 << LINE_SHIFT))
     polylines = [tri.astype(np.int32).reshape(-1, 1, 2) for tri in fixed]
     cv2.polylines(canvas, polylines, True, MESH_COLOUR, 1, cv2.LINE_AA, LINE_SHIFT)

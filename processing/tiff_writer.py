@@ -32,7 +32,9 @@ def quantize(image: np.ndarray, bits: int) -> np.ndarray:
         raise ValueError(f"bits must be 8 or 16, not {bits}")
     top = 255 if bits == 8 else 65535
     dtype = np.uint8 if bits == 8 else np.uint16
-    return np.round(np.clip(image, 0.0, 1.0) * top).astype(dtype)
+    scaled = np.clip(image, 0.0, 1.0)
+    scaled *= top
+    return np.rint(scaled, out=scaled).astype(dtype)
 
 
 def write_archival_tiff(

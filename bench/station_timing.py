@@ -1,0 +1,127 @@
+"""The whole station on the simulated rig, as `station up` runs it with no configuration.
+
+Measured from outside, as an operator's script would (issue targets in brackets):
+
+- `station up` to every process running [<= 5 s],
+- per scan: the sweep, then from the sweep's end (the orchestrator's ``swept`` event: laser
+  off, still captured) to the scan queued and to its bag in the watch folder [<= the
+  restoration's end-to-end target of 5 s plus 1 s],
+- the peer: `station process` run on the same bundle as a command of its own, so the
+  station's own share of the time (smoothing tail, bundle, dispatch, previews, bag) is the
+  difference,
+- `station down` to the supervisor's exit.
+
+Run: ``python -m bench station``.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import zmq
+
+from station.home import StationHome
+from station.job_queue import JobQueue
+from station.messaging.sockets import PeerTimeoutError, RequestClient, StatusMonitor
+from station.process_launcher import run_station, wait_until
+
+TITLE = "Station on the simulated rig: start-up, sweep end to bag, stop"
+SCANS = 2
+READY_TARGET_S = 5.0
+BAG_TARGET_S = 5.0 + 1.0
+POLL_S = 0.01
+
+
+def all_running(client: RequestClient) -> bool:
+    try:
+        status = client.call("status", timeout_s=0.5)[0].result
+    except PeerTimeoutError:
+        return False
+    return all(p["state"] == "running" for p in status["processes"].values())
+
+
+def timed_scan(home: StationHome, orchestrator: RequestClient, monitor: StatusMonitor,
+               title: str) -> dict[str, float | str]:
+    """Seconds from the sweep's end to each later state of one scan."""
+    scan_id = orchestrator.call("scan", title=title)[0].result["scan_id"]
+    queue = JobQueue(home.queue)
+    seen: dict[str, float] = {}
+    sweep_s = 0.0
+    try:
+        while "delivered" not in seen:
+            monitor.poll(POLL_S)
+            for event in monitor.events:
+                if event.name == "swept" and event.data.get("scan_id") == scan_id:
+                    seen["swept"] = time.monotonic()
+                    sweep_s = float(event.data["seconds"])
+            monitor.events.clear()
+            scan = queue.get(scan_id)
+            if scan is None or scan.state == "failed":
+                raise RuntimeError(f"scan {scan_id} failed: {scan and scan.reason}")
+            seen.setdefault(scan.state, time.monotonic())
+            if (home.root / "watch" / scan_id).exists():
+                seen.setdefault("bag", time.monotonic())
+    finally:
+        queue.close()
+    swept = seen["swept"]
+    return {"scan_id": scan_id, "sweep s": sweep_s,
+            "sweep end to queued s": seen["queued"] - swept,
+            "sweep end to bag s": seen["bag"] - swept}
+
+
+def process_peer(home: StationHome, scan_id: str, folder: Path) -> float:
+    """Wall seconds of `station process` on the scan's bundle, as the worker runs it."""
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "station.cli", "process",
+                           str(home.root / "bundles" / scan_id), "-o", str(folder / scan_id),
+                           "--save-intermediates"], capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"station process failed: {done.stderr.strip()}")
+    return time.perf_counter() - start
+
+
+def run() -> list[dict[str, object]]:
+    rows: list[dict[str, object]] = []
+    with tempfile.TemporaryDirectory(prefix="bench-station-") as tmp:
+        home = StationHome(Path(tmp) / "home")
+        context = zmq.Context.instance()
+        start = time.monotonic()
+        up = subprocess.Popen([sys.executable, "-m", "station.cli", "--home", str(home.root),
+                               "up"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              text=True)
+        supervisor = RequestClient(context, home.endpoint("supervisor", "control"), "bench")
+        orchestrator = RequestClient(context, home.endpoint("orchestrator", "control"), "bench")
+        monitor = StatusMonitor(context, [home.endpoint("orchestrator", "status")])
+        try:
+            wait_until(lambda: up.poll() is None and all_running(supervisor), 120.0,
+                       "the station to start")
+            ready_s = time.monotonic() - start
+            rows.append({"measure": "station up to all running", "seconds": ready_s,
+                         "target s": READY_TARGET_S, "target / measured": READY_TARGET_S
+                         / ready_s})
+            scans = [timed_scan(home, orchestrator, monitor, f"Bench scan {i + 1}")
+                     for i in range(SCANS)]
+        finally:
+            for client in (supervisor, orchestrator):
+                client.close()
+            monitor.close()
+            stopping = time.monotonic()
+            run_station(home.root, "down")
+            up.wait(timeout=120)
+            down_s = time.monotonic() - stopping
+        for scan in scans:
+            peer = process_peer(home, str(scan["scan_id"]), Path(tmp) / "peer")
+            bag = float(scan["sweep end to bag s"])
+            rows.append({"measure": f"{scan['scan_id']}: sweep end to bag",
+                         "seconds": bag, "target s": BAG_TARGET_S,
+                         "target / measured": BAG_TARGET_S / bag,
+                         "sweep s": scan["sweep s"],
+                         "sweep end to queued s": scan["sweep end to queued s"],
+                         "station process s (peer)": peer,
+                         "station's own share s": bag - peer})
+        rows.append({"measure": "station down to exit", "seconds": down_s})
+    return rows
