@@ -42,10 +42,8 @@ class StationHome:
         return self.root / "queue.sqlite"
 
     def watch(self, configured: Path | None = None) -> Path:
-        """The archivists' watch folder: the configured one, else HOME/watch (created)."""
-        folder = Path(configured) if configured else self.root / "watch"
-        folder.mkdir(parents=True, exist_ok=True)
-        return folder
+        """The archivists' watch folder: the configured one, else HOME/watch."""
+        return Path(configured) if configured else self.root / "watch"
 
     @property
     def sim(self) -> Path:

@@ -42,6 +42,25 @@ IDLE_S = 0.1  # between asks for a job while the queue is empty
 TRANSFER_S = 120.0  # a bundle or a restoration between machines
 
 
+def failure_reason(exc: BaseException) -> str:
+    """The one line a failed job keeps: an OS error names its file and what went wrong."""
+    if isinstance(exc, OSError) and exc.strerror:
+        return f"{exc.filename}: {exc.strerror}" if exc.filename else exc.strerror
+    return str(exc)
+
+
+def delivered_locally(job: dict[str, Any], restored: Path, home: StationHome,
+                      config: StationConfig) -> Path:
+    """The job's bag, delivered into the watch folder from this machine; a folder that cannot
+    take it (missing, not a folder, full) is an OSError saying so."""
+    watch = home.watch(config.watch)
+    try:
+        return deliver(job, Path(job["bundle"]), restored, watch)
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot deliver to the watch folder {watch}: "
+                                 f"{exc.strerror or exc}", exc.filename) from exc
+
+
 class Worker:
     """One worker process's loop."""
 
@@ -94,7 +113,8 @@ class Worker:
             bag = self.process(job)
         except (InputError, DeviceError, OSError, ValueError, RemoteError) as exc:
             done.set()
-            self._report("failed", scan_id=job["scan_id"], worker=self.name, reason=str(exc))
+            self._report("failed", scan_id=job["scan_id"], worker=self.name,
+                         reason=failure_reason(exc))
             return
         finally:
             done.set()
@@ -112,8 +132,7 @@ class Worker:
         try:
             if self.config.remote is None:
                 run_process(Path(job["bundle"]), work, RestoreOptions(), save_intermediates=True)
-                return deliver(job, Path(job["bundle"]), work,
-                               self.home.watch(self.config.watch))
+                return delivered_locally(job, work, self.home, self.config)
             _, payload = self.client.call("fetch", scan_id=scan_id, worker=self.name,
                                           timeout_s=TRANSFER_S)
             bundle = unpack_folder(payload or b"", work / "bundle",
