@@ -18,12 +18,15 @@ import os
 import platform
 import shutil
 from pathlib import Path
+from typing import Any
 
 import bagit
 import cv2
 import numpy as np
 
 from station import __version__
+from station.config import StationConfig
+from station.home import StationHome
 
 STAGING = ".staging"
 PREVIEW_PX = 1024
@@ -105,3 +108,22 @@ def deliver(scan: dict[str, object], bundle: Path, restored: Path, watch: Path) 
         shutil.rmtree(staging, ignore_errors=True)
         raise
     return target
+
+
+def failure_reason(exc: BaseException) -> str:
+    """The one line a failed job keeps: an OS error names its file and what went wrong."""
+    if isinstance(exc, OSError) and exc.strerror:
+        return f"{exc.filename}: {exc.strerror}" if exc.filename else exc.strerror
+    return str(exc)
+
+
+def deliver_to_watch_folder(job: dict[str, Any], restored: Path, home: StationHome,
+                      config: StationConfig) -> Path:
+    """``deliver`` into the configured watch folder; a folder that cannot take the bag (not a
+    folder, full) is an OSError saying so."""
+    watch = home.watch(config.watch)
+    try:
+        return deliver(job, Path(job["bundle"]), restored, watch)
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot deliver to the watch folder {watch}: "
+                                 f"{exc.strerror or exc}", exc.filename) from exc

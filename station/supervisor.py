@@ -148,15 +148,16 @@ class Supervisor:
     def deliver(self, scan_id: str, worker: str, payload: memoryview) -> dict[str, Any]:
         """Bag a remote worker's restoration (station process's OUTDIR, as one payload) into
         the watch folder here, as a local worker would."""
-        from station.bag_delivery import deliver
+        from station.bag_delivery import deliver_to_watch_folder, failure_reason
 
         scan = self._held(scan_id, worker)
         work = self.home.root / "work" / f"{scan_id}.{worker}"
         shutil.rmtree(work, ignore_errors=True)
         try:
             restored = unpack_folder(payload, work, f"{worker}'s restoration of {scan_id}")
-            bag = deliver(self._job(scan), Path(scan.bundle), restored,
-                          self.home.watch(self.config.watch))
+            bag = deliver_to_watch_folder(self._job(scan), restored, self.home, self.config)
+        except OSError as exc:  # the worker reports it as the job's reason
+            raise RuntimeError(failure_reason(exc)) from None
         finally:
             shutil.rmtree(work, ignore_errors=True)
         self.queue.delivered(scan_id, bag)

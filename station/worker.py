@@ -23,7 +23,7 @@ import zmq
 from drivers.errors import DeviceError
 from processing.errors import InputError
 from processing.pipeline import RestoreOptions
-from station.bag_delivery import deliver
+from station.bag_delivery import deliver_to_watch_folder, failure_reason
 from station.config import StationConfig
 from station.folder_transfer import pack_folder, unpack_folder
 from station.home import StationHome
@@ -40,25 +40,6 @@ from station.process_lifecycle import running
 log = logging.getLogger(__name__)
 IDLE_S = 0.1  # between asks for a job while the queue is empty
 TRANSFER_S = 120.0  # a bundle or a restoration between machines
-
-
-def failure_reason(exc: BaseException) -> str:
-    """The one line a failed job keeps: an OS error names its file and what went wrong."""
-    if isinstance(exc, OSError) and exc.strerror:
-        return f"{exc.filename}: {exc.strerror}" if exc.filename else exc.strerror
-    return str(exc)
-
-
-def delivered_locally(job: dict[str, Any], restored: Path, home: StationHome,
-                      config: StationConfig) -> Path:
-    """The job's bag, delivered into the watch folder from this machine; a folder that cannot
-    take it (missing, not a folder, full) is an OSError saying so."""
-    watch = home.watch(config.watch)
-    try:
-        return deliver(job, Path(job["bundle"]), restored, watch)
-    except OSError as exc:
-        raise OSError(exc.errno, f"cannot deliver to the watch folder {watch}: "
-                                 f"{exc.strerror or exc}", exc.filename) from exc
 
 
 class Worker:
@@ -132,7 +113,7 @@ class Worker:
         try:
             if self.config.remote is None:
                 run_process(Path(job["bundle"]), work, RestoreOptions(), save_intermediates=True)
-                return delivered_locally(job, work, self.home, self.config)
+                return deliver_to_watch_folder(job, work, self.home, self.config)
             _, payload = self.client.call("fetch", scan_id=scan_id, worker=self.name,
                                           timeout_s=TRANSFER_S)
             bundle = unpack_folder(payload or b"", work / "bundle",
