@@ -74,6 +74,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from station.driver_command import run_sim_rig
 
             run_sim_rig(args.config, StationHome(args.home or default_home()))
+        elif args.command == "keys":
+            from station.keys_command import create_keys
+
+            print(json.dumps(create_keys(args.name, args.output)))
         elif args.command == "sweep":
             from station.sweep_command import run_sweep
 

@@ -190,4 +190,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_driver_parsers(commands)
     add_sweep_parser(commands)
     add_daemon_parsers(commands)
+    keys = commands.add_parser("keys", help="make a CURVE key pair for remote workers")
+    keys.add_argument("name", help="whose keys: station, or the worker machine's name")
+    keys.add_argument("-o", "--output", type=Path, required=True, help="folder to write into")
     return parser

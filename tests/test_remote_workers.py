@@ -199,3 +199,13 @@ def test_a_worker_on_another_machine_processes_a_scan_end_to_end(tmp_path: Path)
         run_station(station_home, "down", timeout=120)
         up.wait(timeout=60)
 
+
+def test_station_keys_writes_a_pair_once_with_a_private_secret(tmp_path: Path) -> None:
+    made = run_station(tmp_path / "home", "keys", "lab-2", "-o", str(tmp_path / "keys"))
+    paths = json.loads(made.stdout)
+    public, secret = zmq.auth.load_certificate(paths["secret"])
+    assert secret is not None and zmq.auth.load_certificate(paths["public"])[0] == public
+    assert Path(paths["secret"]).stat().st_mode & 0o777 == 0o600
+    again = run_station(tmp_path / "home", "keys", "lab-2", "-o", str(tmp_path / "keys"))
+    assert again.returncode == 2 and "already exists" in again.stderr
+
