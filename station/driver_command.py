@@ -33,6 +33,7 @@ from station.config import StationConfig, config_or_default
 from station.home import StationHome
 from station.stop_signals import on_stop_signals
 
+RENDER_NICENESS = 10  # the simulated still is rendered at this lower priority
 RIG_WAIT_S = 30.0  # a simulated camera waits this long for the simulated unit to start
 PTU_LIMITS_DEG = ((-158.9, 158.9), (-46.6, 31.0))  # PTU-D46 pan and tilt travel
 
@@ -115,8 +116,11 @@ def still_device(config: StationConfig) -> StillDevice:
 
         assert config.sim is not None
         rendered: list[bytes] = []  # rendered while the station starts, waited for at capture
-        renderer = threading.Thread(target=lambda: rendered.append(simulated_still_png(config)),
-                                    name="still render", daemon=True)
+
+        def render() -> None:  # behind the processes starting with it (Linux: per thread)
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), RENDER_NICENESS)
+            rendered.append(simulated_still_png(config))
+        renderer = threading.Thread(target=render, name="still render", daemon=True)
         renderer.start()
 
         def picture() -> bytes:

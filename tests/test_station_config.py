@@ -86,7 +86,8 @@ def test_a_missing_configuration_is_named(tmp_path) -> None:
 
 
 @pytest.mark.parametrize("name, simulated", [("station.toml", True),
-                                             ("hardware.example.toml", False)])
+                                             ("hardware.example.toml", False),
+                                             ("remote-worker.example.toml", False)])
 def test_the_shipped_configurations_are_valid(name: str, simulated: bool, capsys) -> None:
     path = Path(__file__).resolve().parents[1] / "config" / name
     assert main(["config", "check", str(path)]) == 0
