@@ -6,7 +6,7 @@ Pure composition of the algorithm modules; the caller reads the bundle and write
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Literal
@@ -66,13 +66,17 @@ class RestoreResult:
 
 
 class StageTimer:
-    """Wall-clock time per pipeline stage, in seconds."""
+    """Wall-clock time per pipeline stage, in seconds; ``on_stage(name)`` is told as each
+    stage begins (progress for the operator)."""
 
-    def __init__(self) -> None:
+    def __init__(self, on_stage: Callable[[str], object] | None = None) -> None:
         self.seconds: dict[str, float] = {}
+        self.on_stage = on_stage
 
     @contextmanager
     def stage(self, name: str) -> Iterator[None]:
+        if self.on_stage is not None:
+            self.on_stage(name)
         start = time.perf_counter()
         try:
             yield
@@ -86,9 +90,11 @@ def restore(
     points: np.ndarray,
     faces: np.ndarray | None,
     options: RestoreOptions,
+    on_stage: Callable[[str], object] | None = None,
 ) -> RestoreResult:
-    """Restore the 2D content of a distorted document (paper Sec. 3-5)."""
-    timer = StageTimer()
+    """Restore the 2D content of a distorted document (paper Sec. 3-5); ``on_stage`` is told
+    the name of each stage as it begins."""
+    timer = StageTimer(on_stage)
     report: dict[str, object] = {"points_in": len(points)}
     with timer.stage("depth_image"):  # robust fits: isolated outliers carry no weight
         depth = build_depth_image(points, faces, camera)

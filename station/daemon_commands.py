@@ -87,7 +87,9 @@ def run_scan(args: argparse.Namespace, home: StationHome) -> dict[str, Any]:
     finally:
         client.close()
     queue = JobQueue(home.queue)
-    monitor = StatusMonitor(zmq.Context.instance(), [home.endpoint("orchestrator", "status")])
+    workers = sorted(path.stem for path in home.run.glob("worker-*.status"))
+    monitor = StatusMonitor(zmq.Context.instance(), [home.endpoint(name, "status")
+                                                     for name in ("orchestrator", *workers)])
     progress = ProgressLine(sys.stderr, enabled=args.wait and not args.json)
     try:
         scan = queue.get(scan_id)
@@ -97,10 +99,10 @@ def run_scan(args: argparse.Namespace, home: StationHome) -> dict[str, Any]:
                 raise PeerTimeoutError(f"scan {scan_id} is still {scan.state} after "
                                        f"{args.timeout:g} s (see `station jobs`)")
             monitor.poll(0.2)
-            sweep = [e.data for e in monitor.events
-                     if e.name == "progress" and e.data.get("scan_id") == scan_id]
+            events = [e.data for e in monitor.events
+                      if e.name == "progress" and e.data.get("scan_id") == scan_id]
             monitor.events.clear()
-            progress.show(scan.state, sweep[-1] if sweep else None)
+            progress.show(scan.state, events[-1] if events else None)
             scan = queue.get(scan_id)
         progress.done(scan.state)
     finally:
@@ -110,7 +112,8 @@ def run_scan(args: argparse.Namespace, home: StationHome) -> dict[str, Any]:
 
 
 class ProgressLine:
-    """The operator's live line: a bar for the sweep (points, time left), then processing."""
+    """The operator's live line: a bar for the sweep (points, stripes found, time left), then
+    one for processing (the stage and its time)."""
 
     WIDTH = 30
 
@@ -119,26 +122,38 @@ class ProgressLine:
         self.enabled = enabled and stream.isatty()
         self.started = time.monotonic()
         self.state = ""
-        self.sweep: dict[str, Any] = {}
+        self.latest: dict[str, Any] = {}
 
-    def show(self, state: str, sweep: dict[str, Any] | None) -> None:
+    def show(self, state: str, progress: dict[str, Any] | None) -> None:
+        """Redraw for ``state`` with the scan's latest progress event (sweep or worker)."""
         if not self.enabled:
             return
         if state != self.state:
-            self.state, self.started = state, time.monotonic()
-        self.sweep = sweep or self.sweep
-        if state == "scanning":
-            fraction = min(float(self.sweep.get("fraction") or 0.0), 1.0)
-            bar = "#" * round(fraction * self.WIDTH)
-            eta = self.sweep.get("eta_s")
-            text = (f"sweep      [{bar:<{self.WIDTH}}] {fraction:4.0%}  "
-                    f"{int(self.sweep.get('points', 0)):>7} points"
-                    + (f", {eta:.0f} s left" if eta is not None else ""))
-        else:
-            spinner = "|/-\\"[int(time.monotonic() * 4) % 4]
-            text = f"{state:<10} {spinner} {time.monotonic() - self.started:5.1f} s"
-        self.stream.write(f"\r{text:<78}")
+            self.state, self.started, self.latest = state, time.monotonic(), {}
+        self.latest = progress or self.latest
+        self.stream.write(f"\r{self.text(state, self.latest, time.monotonic() - self.started):<78}")
         self.stream.flush()
+
+    @classmethod
+    def bar(cls, fraction: float) -> str:
+        filled = "#" * round(min(max(fraction, 0.0), 1.0) * cls.WIDTH)
+        return f"[{filled:<{cls.WIDTH}}] {min(fraction, 1.0):4.0%}"
+
+    @classmethod
+    def text(cls, state: str, latest: dict[str, Any], elapsed_s: float) -> str:
+        """The line for ``state`` given the latest progress event's data."""
+        if state == "scanning":
+            eta = latest.get("eta_s")
+            coverage = latest.get("coverage")
+            return (f"sweep      {cls.bar(float(latest.get('fraction') or 0.0))}  "
+                    f"{int(latest.get('points', 0)):>7} points"
+                    + (f", stripes {coverage:.0%}" if coverage is not None else "")
+                    + (f", {eta:.0f} s left" if eta is not None else ""))
+        if state == "processing" and "stage" in latest:
+            return (f"processing {cls.bar(float(latest.get('fraction') or 0.0))} "
+                    f"{latest['stage']}, {elapsed_s:.1f} s")
+        spinner = "|/-\\"[int(time.monotonic() * 4) % 4]
+        return f"{state:<10} {spinner} {elapsed_s:5.1f} s"
 
     def done(self, state: str) -> None:
         if self.enabled:

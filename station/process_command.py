@@ -7,6 +7,7 @@ import os
 import shutil
 import tempfile
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
@@ -98,15 +99,18 @@ def _publish(staging: Path, outdir: Path) -> None:
 
 
 def run_process(
-    bundle_dir: Path, outdir: Path, options: RestoreOptions, save_intermediates: bool = False
+    bundle_dir: Path, outdir: Path, options: RestoreOptions, save_intermediates: bool = False,
+    on_stage: Callable[[str], object] = lambda _: None,
 ) -> ProcessOutput:
-    """Load, restore and write; on any error nothing new is left in OUTDIR."""
+    """Load, restore and write; on any error nothing new is left in OUTDIR. ``on_stage`` is
+    told each stage as it begins: ``loading``, the pipeline's stages, ``writing``."""
+    on_stage("loading")
     bundle = load_bundle(bundle_dir)
     try:
         with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
             warnings.simplefilter("ignore", RuntimeWarning)
             result = restore(still_as_float(bundle), bundle.still_camera, bundle.points,
-                             bundle.faces, options)
+                             bundle.faces, options, on_stage)
     except InputError as exc:  # the pipeline names a stage; the operator needs the file
         raise InputError(bundle.path / "cloud.ply",
                          f"cannot be restored with calibration.json: {exc.source}: {exc.problem}"
@@ -116,6 +120,7 @@ def run_process(
     try:
         with tempfile.TemporaryDirectory(prefix=".staging-", dir=outdir) as tmp:
             staging = Path(tmp)
+            on_stage("writing")
             _write_outputs(staging, bundle, result, options, save_intermediates)
             _publish(staging, outdir)
     except BaseException:

@@ -158,6 +158,7 @@ class SweepRun:
         self._background: tuple[np.ndarray, np.ndarray] | None = None
         self._smoother = StreamingSmoother()
         self._points = 0
+        self._stripes_found = 0  # pairs whose stripe gave points
         self._started = time.monotonic()
 
     def execute(self, plan: Iterable[Step]) -> SweepResult:
@@ -293,6 +294,7 @@ class SweepRun:
             self.pair_sink("stripe", pair.left, pair.right)
         self._smoother.add(cloud.points, cloud.weights)
         self._points += len(cloud)
+        self._stripes_found += bool(len(cloud))
         stats.pairs += 1
 
     def _await_arrival(self, intake: _Intake, stats: SweepStats, *, process: bool,
@@ -338,4 +340,5 @@ class SweepRun:
         done = stats.pairs / expected if expected else None
         eta = elapsed * (1.0 - done) / done if done else None
         return {"points": self._points, "pairs": stats.pairs, "fraction": done,
+                "coverage": self._stripes_found / stats.pairs if stats.pairs else None,
                 "eta_s": eta, "elapsed_s": elapsed}

@@ -6,6 +6,11 @@ renews the job's lease from a second thread while it works, restores the scan bu
 acknowledges. A bundle that cannot be processed is reported with its reason and the worker
 goes on with the next job; a worker that dies mid-job simply stops renewing, and the job goes
 back to the queue for another worker.
+
+Each stage is published as a ``progress`` event on the worker's status endpoint, for the
+operator's progress bar. On a processing machine (``[remote]`` in its configuration) the
+dispatcher is a tcp endpoint with CURVE keys; the worker fetches the bundle through it and
+sends the restoration back, and the station delivers the bag.
 """
 
 from __future__ import annotations
@@ -40,6 +45,19 @@ from station.process_lifecycle import running
 log = logging.getLogger(__name__)
 IDLE_S = 0.1  # between asks for a job while the queue is empty
 TRANSFER_S = 120.0  # a bundle or a restoration between machines
+# Typical seconds of each processing stage (the folded map on the simulated rig), from which
+# the operator's progress bar shows how far a job has got when a stage begins.
+STAGE_SECONDS = {"loading": 0.3, "depth_image": 0.45, "shading": 0.5, "mesh": 0.01,
+                 "flatten": 0.05, "texture_map": 1.05, "writing": 1.0, "delivering": 0.4}
+
+
+def stage_fraction(stage: str) -> float:
+    """Share of a typical job done when ``stage`` begins (unknown stages: the end)."""
+    names = list(STAGE_SECONDS)
+    if stage not in STAGE_SECONDS:
+        return 1.0
+    return sum(STAGE_SECONDS[n] for n in names[:names.index(stage)]) / sum(
+        STAGE_SECONDS.values())
 
 
 class Worker:
@@ -110,15 +128,22 @@ class Worker:
         work = self.home.root / "work" / scan_id
         if work.exists():
             shutil.rmtree(work)
+        def on_stage(stage: str) -> None:
+            self.publisher.event("progress", scan_id=scan_id, stage=stage,
+                                 fraction=stage_fraction(stage))
         try:
             if self.config.remote is None:
-                run_process(Path(job["bundle"]), work, RestoreOptions(), save_intermediates=True)
+                run_process(Path(job["bundle"]), work, RestoreOptions(), save_intermediates=True,
+                            on_stage=on_stage)
+                on_stage("delivering")
                 return deliver_to_watch_folder(job, work, self.home, self.config)
             _, payload = self.client.call("fetch", scan_id=scan_id, worker=self.name,
                                           timeout_s=TRANSFER_S)
             bundle = unpack_folder(payload or b"", work / "bundle",
                                    f"{self.endpoint}: the bundle of {scan_id}")
-            run_process(bundle, work / "restored", RestoreOptions(), save_intermediates=True)
+            run_process(bundle, work / "restored", RestoreOptions(), save_intermediates=True,
+                        on_stage=on_stage)
+            on_stage("delivering")
             reply, _ = self.client.call("deliver", scan_id=scan_id, worker=self.name,
                                         payload=pack_folder(work / "restored"),
                                         timeout_s=TRANSFER_S)

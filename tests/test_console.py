@@ -47,12 +47,23 @@ def test_console_runs_station_commands_and_shows_status_after_each(tmp_path: Pat
 def test_the_progress_line_draws_the_sweep_then_processing() -> None:
     stream = Tty()
     line = ProgressLine(stream, enabled=True)
-    line.show("scanning", {"fraction": 0.5, "points": 12345, "eta_s": 11.0})
+    line.show("scanning", {"fraction": 0.5, "points": 12345, "eta_s": 11.0, "coverage": 0.97})
     line.show("processing", None)
+    line.show("processing", {"stage": "texture_map", "fraction": 0.35})
     line.done("delivered")
     text = stream.getvalue()
-    assert "[###############               ]  50%    12345 points, 11 s left" in text
-    assert "processing" in text and text.endswith("delivered" + " " * 69 + "\n")
+    assert "[###############               ]  50%    12345 points, stripes 97%, 11 s left" in text
+    assert "processing [##########                    ]  35% texture_map" in text
+    assert text.endswith("delivered" + " " * 69 + "\n")
     quiet = io.StringIO()  # not a terminal: nothing drawn
     ProgressLine(quiet, enabled=True).show("scanning", None)
     assert quiet.getvalue() == ""
+
+
+def test_processing_stages_advance_in_order_to_the_whole_job() -> None:
+    from station.worker import STAGE_SECONDS, stage_fraction
+
+    fractions = [stage_fraction(stage) for stage in STAGE_SECONDS]
+    assert fractions[0] == 0.0 and fractions == sorted(fractions) and fractions[-1] < 1.0
+    assert stage_fraction("something else") == 1.0
+
