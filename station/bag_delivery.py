@@ -8,8 +8,9 @@ disk, an unwritable folder) removes the staging copy and leaves the watch folder
 
 Bag layout: ``data/restored.tif`` (the archival master), ``data/report.json``,
 ``data/mesh.ply`` (the 3D mesh that was flattened), ``data/raw/`` (the scan bundle as
-received), ``data/previews/`` (PNG previews); sha256
-manifests; ``bag-info.txt`` with the title, operator, notes, dates, station and software.
+received), ``data/previews/`` (PNG previews, and the input and the restored page side by
+side); sha256 manifests; ``bag-info.txt`` with the title, operator, notes, dates, station and
+software.
 """
 
 from __future__ import annotations
@@ -57,6 +58,29 @@ def preview(image_path: Path, target: Path) -> None:
     cv2.imwrite(str(target), image)
 
 
+def on_white(image: np.ndarray) -> np.ndarray:
+    """An 8-bit BGR or BGRA image as BGR, transparent pixels white."""
+    if image.ndim == 2:
+        return cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    if image.shape[2] == 3:
+        return image
+    alpha = image[..., 3:4].astype(np.float32) / 255.0
+    return np.round(image[..., :3] * alpha + 255.0 * (1.0 - alpha)).astype(np.uint8)
+
+
+def before_after(before: Path, after: Path, target: Path, gap_px: int = 16) -> None:
+    """The two preview PNGs side by side at the same height, on white."""
+    images = [cv2.imread(str(path), cv2.IMREAD_UNCHANGED) for path in (before, after)]
+    if any(image is None for image in images):
+        return
+    height = min(image.shape[0] for image in images)
+    scaled = [on_white(cv2.resize(image, (round(image.shape[1] * height / image.shape[0]),
+                                          height), interpolation=cv2.INTER_AREA))
+              for image in images]
+    gap = np.full((height, gap_px, 3), 255, np.uint8)
+    cv2.imwrite(str(target), np.hstack([scaled[0], gap, scaled[1]]))
+
+
 def bag_info(scan: dict[str, object]) -> dict[str, str]:
     """bag-info.txt fields of a scan."""
     info = {"External-Identifier": str(scan["scan_id"]), "Title": str(scan["title"]),
@@ -91,6 +115,8 @@ def deliver(scan: dict[str, object], bundle: Path, restored: Path, watch: Path) 
         for still in sorted(bundle.glob("still.*")):
             preview(still, staging / "previews" / "input.png")
         preview(restored / "restored.tif", staging / "previews" / "restored.png")
+        before_after(staging / "previews" / "input.png", staging / "previews" / "restored.png",
+                     staging / "previews" / "before_after.png")
         for intermediate in sorted((restored / "intermediates").glob("*.png")):
             preview(intermediate, staging / "previews" / intermediate.name)
         if (restored / "intermediates" / "mesh.ply").exists():

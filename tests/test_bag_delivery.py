@@ -6,6 +6,7 @@ import os
 from pathlib import Path
 
 import bagit
+import cv2
 import numpy as np
 import pytest
 import tifffile
@@ -98,6 +99,11 @@ def test_the_mesh_and_previews_of_a_real_restoration_are_in_the_bag(tmp_path: Pa
     bag = deliver(SCAN, bundle, tmp_path / "restored", watch)
     mesh = trimesh.load(bag / "data" / "mesh.ply", process=False)
     assert len(mesh.faces) > 100 and mesh.vertices.shape[1] == 3
-    for preview in ("illumination_edges", "mesh", "conformal_grid", "input", "restored"):
+    for preview in ("illumination_edges", "mesh", "conformal_grid", "input", "restored",
+                    "before_after"):
         assert (bag / "data" / "previews" / f"{preview}.png").exists()
+    pair = cv2.imread(str(bag / "data" / "previews" / "before_after.png"))
+    before = cv2.imread(str(bag / "data" / "previews" / "input.png"))
+    assert pair.shape[0] == min(before.shape[0], cv2.imread(
+        str(bag / "data" / "previews" / "restored.png")).shape[0]) and pair.shape[1] > pair.shape[0]
     bagit.Bag(str(bag)).validate()
