@@ -39,7 +39,11 @@ def run_up(args: argparse.Namespace, home: StationHome) -> dict[str, Any]:
             raise InputError(home.root, f"a station is already running here (pid {pid})")
         except ProcessLookupError:
             pid_file(home).unlink()
-    Supervisor(home, config_or_default(args.config), args.config).run()
+    config = config_or_default(args.config)
+    if config.remote is not None:
+        raise InputError(args.config, "has [remote]: this machine only processes; start its "
+                                      "workers with `station worker --name NAME --config FILE`")
+    Supervisor(home, config, args.config).run()
     return {"stopped": True}
 
 

@@ -78,6 +78,8 @@ def test_remote_endpoints_need_keys_beyond_the_loopback(tmp_path: Path) -> None:
                                'curve_secret_file = "w.key_secret"\n'
                                'curve_server_public_file = "station.key"\n'))
     assert remote.remote.curve_server_public_file == tmp_path / "station.key"
+    refused = run_station(tmp_path / "home", "up", "--config", str(tmp_path / "e.toml"))
+    assert refused.returncode == 2 and "this machine only processes" in refused.stderr
     with pytest.raises(InputError, match=r"remote\.curve_secret_file is required"):
         load_config(write(tmp_path / "f.toml", '[remote]\ndispatcher = "tcp://10.0.0.2:5570"\n'))
 
