@@ -1,4 +1,5 @@
-"""The whole station on the simulated rig, as `station up` runs it with no configuration.
+"""The whole station on the simulated rig, as `station up` runs it with no configuration
+(a 768x512 still), and again with the still camera's full 3072x2048.
 
 Measured from outside, as an operator's script would (issue targets in brackets):
 
@@ -24,12 +25,15 @@ from pathlib import Path
 
 import zmq
 
+from sim.rig_config import simulated_rig_toml
+from station.config import DEFAULT_SCENE
 from station.home import StationHome
 from station.job_queue import JobQueue
 from station.messaging.sockets import PeerTimeoutError, RequestClient, StatusMonitor
 from station.process_launcher import run_station, wait_until
 
 TITLE = "Station on the simulated rig: start-up, sweep end to bag, stop"
+FULL_STILL = (3072, 2048)  # the still camera's own resolution
 SCANS = 2
 READY_TARGET_S = 5.0
 BAG_TARGET_S = 5.0 + 1.0
@@ -84,44 +88,56 @@ def process_peer(home: StationHome, scan_id: str, folder: Path) -> float:
     return time.perf_counter() - start
 
 
+def station_rows(folder: Path, label: str, config: Path | None) -> list[dict[str, object]]:
+    """`station up` (with ``config``, else none), SCANS scans, `station down`, then the peer."""
+    rows: list[dict[str, object]] = []
+    home = StationHome(folder / "home")
+    context = zmq.Context.instance()
+    options = [] if config is None else ["--config", str(config)]
+    start = time.monotonic()
+    up = subprocess.Popen([sys.executable, "-m", "station.cli", "--home", str(home.root), "up",
+                           *options], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                          text=True)
+    supervisor = RequestClient(context, home.endpoint("supervisor", "control"), "bench")
+    orchestrator = RequestClient(context, home.endpoint("orchestrator", "control"), "bench")
+    monitor = StatusMonitor(context, [home.endpoint("orchestrator", "status")])
+    try:
+        wait_until(lambda: up.poll() is None and all_running(supervisor), 120.0,
+                   "the station to start")
+        ready_s = time.monotonic() - start
+        rows.append({"station": label, "measure": "station up to all running",
+                     "seconds": ready_s, "target s": READY_TARGET_S,
+                     "target / measured": READY_TARGET_S / ready_s})
+        scans = [timed_scan(home, orchestrator, monitor, f"Bench scan {i + 1}")
+                 for i in range(SCANS)]
+    finally:
+        for client in (supervisor, orchestrator):
+            client.close()
+        monitor.close()
+        stopping = time.monotonic()
+        run_station(home.root, "down")
+        up.wait(timeout=120)
+        down_s = time.monotonic() - stopping
+    for number, scan in enumerate(scans, 1):
+        peer = process_peer(home, str(scan["scan_id"]), folder / "peer")
+        bag = float(scan["sweep end to bag s"])
+        rows.append({"station": label, "measure": f"scan {number}: sweep end to bag",
+                     "seconds": bag, "target s": BAG_TARGET_S,
+                     "target / measured": BAG_TARGET_S / bag, "sweep s": scan["sweep s"],
+                     "sweep end to queued s": scan["sweep end to queued s"],
+                     "station process s (peer)": peer, "station's own share s": bag - peer})
+    rows.append({"station": label, "measure": "station down to exit", "seconds": down_s})
+    return rows
+
+
 def run() -> list[dict[str, object]]:
     rows: list[dict[str, object]] = []
     with tempfile.TemporaryDirectory(prefix="bench-station-") as tmp:
-        home = StationHome(Path(tmp) / "home")
-        context = zmq.Context.instance()
-        start = time.monotonic()
-        up = subprocess.Popen([sys.executable, "-m", "station.cli", "--home", str(home.root),
-                               "up"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                              text=True)
-        supervisor = RequestClient(context, home.endpoint("supervisor", "control"), "bench")
-        orchestrator = RequestClient(context, home.endpoint("orchestrator", "control"), "bench")
-        monitor = StatusMonitor(context, [home.endpoint("orchestrator", "status")])
-        try:
-            wait_until(lambda: up.poll() is None and all_running(supervisor), 120.0,
-                       "the station to start")
-            ready_s = time.monotonic() - start
-            rows.append({"measure": "station up to all running", "seconds": ready_s,
-                         "target s": READY_TARGET_S, "target / measured": READY_TARGET_S
-                         / ready_s})
-            scans = [timed_scan(home, orchestrator, monitor, f"Bench scan {i + 1}")
-                     for i in range(SCANS)]
-        finally:
-            for client in (supervisor, orchestrator):
-                client.close()
-            monitor.close()
-            stopping = time.monotonic()
-            run_station(home.root, "down")
-            up.wait(timeout=120)
-            down_s = time.monotonic() - stopping
-        for scan in scans:
-            peer = process_peer(home, str(scan["scan_id"]), Path(tmp) / "peer")
-            bag = float(scan["sweep end to bag s"])
-            rows.append({"measure": f"{scan['scan_id']}: sweep end to bag",
-                         "seconds": bag, "target s": BAG_TARGET_S,
-                         "target / measured": BAG_TARGET_S / bag,
-                         "sweep s": scan["sweep s"],
-                         "sweep end to queued s": scan["sweep end to queued s"],
-                         "station process s (peer)": peer,
-                         "station's own share s": bag - peer})
-        rows.append({"measure": "station down to exit", "seconds": down_s})
+        rows += station_rows(Path(tmp) / "default", "default (768x512 still)", None)
+        full = Path(tmp) / "full"
+        full.mkdir()
+        config = full / "station.toml"
+        config.write_text(simulated_rig_toml(DEFAULT_SCENE, stripes=640,
+                                             still_size=FULL_STILL))
+        rows += station_rows(full, "3072x2048 still", config)
     return rows

@@ -6,7 +6,8 @@ The same plan runs on the hardware and on the simulated rig, can be listed witho
 - step-and-shoot: the unit stops at each of ``stripes`` tilts, the image settles, and one
   stereo pair is taken per stripe;
 - continuous: the unit moves at the constant speed that spreads ``stripes`` frames over the
-  range while both cameras stream, and every stereo pair on the way is used.
+  range while both cameras stream, and every stereo pair on the way is used; the frame slots
+  that brought no pair are taken afterwards, step by step, so a dropped frame leaves no gap.
 
 Both start with laser-off background pairs and end with the laser off and the still image.
 """
@@ -69,6 +70,15 @@ class StreamStripes:
 
 
 @dataclass(frozen=True)
+class RefillGaps:
+    """Continuous: go back to the tilts of the frame slots the stream missed (a camera that
+    dropped a frame, a pair left unpaired) and take one stereo pair at each, step by step."""
+
+    pan_deg: float
+    settle_s: float
+
+
+@dataclass(frozen=True)
 class CaptureStill:
     pass
 
@@ -79,7 +89,7 @@ class Checkpoint:
 
 
 Step = (Speed | Move | AwaitArrival | Settle | Laser | GrabBackground | GrabStripe
-        | StreamStripes | CaptureStill | Checkpoint)
+        | StreamStripes | RefillGaps | CaptureStill | Checkpoint)
 CHECKPOINT_EVERY = 50
 
 
@@ -108,6 +118,8 @@ def sweep_plan(sweep: SweepConfig, tilt_range: tuple[float, float], fps: float
         yield Speed(SLEW_DEG_S, continuous_speed(tilt_range, sweep.stripes, fps))
         yield Move(sweep.pan_deg, end)
         yield StreamStripes(sweep.stripes)
+        yield Speed(SLEW_DEG_S, SLEW_DEG_S)
+        yield RefillGaps(sweep.pan_deg, sweep.settle_s)
     yield Laser(False)
     yield Checkpoint("sweep done")
     yield CaptureStill()

@@ -47,6 +47,7 @@ from station.sweep_plan import (
     GrabStripe,
     Laser,
     Move,
+    RefillGaps,
     Settle,
     Speed,
     Step,
@@ -80,6 +81,7 @@ class SweepStats:
     frames_unpaired: int = 0
     sequence_gaps: int = 0
     device_drops: int = 0
+    refilled: int = 0  # pairs taken afterwards for frame slots the stream missed
     seconds: float = 0.0
 
     def as_dict(self) -> dict[str, Any]:
@@ -135,6 +137,21 @@ class _Intake:
         return None
 
 
+def missed_slot_tilts(pair_times: list[float], positions: list[tuple[float, float]],
+                      fps: float) -> list[float]:
+    """Tilts (deg) of the frame slots between streamed pairs that brought no pair: where two
+    consecutive pairs are more than 1.5 periods apart, each slot between them, its tilt
+    interpolated from the unit's (time, tilt) positions."""
+    if len(positions) < 2 or len(pair_times) < 2:
+        return []
+    times = np.sort(np.asarray(pair_times))
+    period = 1.0 / fps
+    missed = [t + k * period for t, gap in zip(times[:-1], np.diff(times), strict=True)
+              if gap > 1.5 * period for k in range(1, round(gap / period))]
+    known = np.asarray(sorted(positions))
+    return [float(tilt) for tilt in np.interp(missed, known[:, 0], known[:, 1])]
+
+
 class SweepRun:
     """Executes sweep plans on ``rig`` with the calibrated video pair ``cameras``."""
 
@@ -159,6 +176,8 @@ class SweepRun:
         self._smoother = StreamingSmoother()
         self._points = 0
         self._stripes_found = 0  # pairs whose stripe gave points
+        self._stream_times: list[float] = []  # exposure times of the pairs streamed
+        self._positions: list[tuple[float, float]] = []  # (time, tilt) while streaming
         self._started = time.monotonic()
 
     def execute(self, plan: Iterable[Step]) -> SweepResult:
@@ -219,6 +238,13 @@ class SweepRun:
             self._process(self._next_pair(time.monotonic(), intake, stats), stats)
         elif isinstance(step, StreamStripes):
             self._await_arrival(intake, stats, process=True, expected=step.expected_frames)
+        elif isinstance(step, RefillGaps):
+            for tilt in missed_slot_tilts(self._stream_times, self._positions, self.fps):
+                for sub_step in (Move(step.pan_deg, tilt), AwaitArrival(), Settle(step.settle_s),
+                                 GrabStripe()):
+                    self._check(stats)
+                    self._run_step(sub_step, intake, stats)
+                stats.refilled += 1
         elif isinstance(step, Checkpoint):
             self.progress({"checkpoint": step.label, **self._progress(stats)})
             while not self.resume.wait(0.1):
@@ -307,6 +333,8 @@ class SweepRun:
             now = time.monotonic()
             if now >= next_poll:
                 reply, _ = self.rig.pantilt.call("position")
+                if process and "tilt_deg" in reply.result:
+                    self._positions.append((time.monotonic(), float(reply.result["tilt_deg"])))
                 if not reply.result["moving"]:
                     if process:
                         self._process_queued(time.monotonic(), intake, stats)
@@ -317,6 +345,7 @@ class SweepRun:
             pair = self._frames(0.02, intake, stats)
             if pair is not None and process:
                 self._process(pair, stats)
+                self._stream_times.append(pair.timestamp)
 
     def _process_queued(self, until: float, intake: _Intake, stats: SweepStats) -> None:
         """Process the pairs exposed up to monotonic time ``until`` that are still queued."""
@@ -327,6 +356,7 @@ class SweepRun:
                 return
             if pair is not None:
                 self._process(pair, stats)
+                self._stream_times.append(pair.timestamp)
                 deadline = time.monotonic() + FRAME_WAIT_S
 
     def _capture_still(self) -> tuple[bytes, str]:

@@ -79,8 +79,8 @@ def test_killing_the_whole_station_during_processing_loses_no_scan(home_and_conf
         wait_until(restarted, 60, "the orchestrator's restart")
         result = run_station(home, "scan", "--title", "After", "--wait", "--json")
         after = json.loads(result.stdout.strip().splitlines()[-1])
-        assert after["state"] == "delivered" and bags(home) == sorted([scan_id,
-                                                                        after["scan_id"]])
+        assert after["state"] == "delivered", after
+        assert bags(home) == sorted([scan_id, after["scan_id"]])
     finally:
         queue.close()
         run_station(home, "down")

@@ -11,6 +11,7 @@ from station.sweep_plan import (
     GrabStripe,
     Laser,
     Move,
+    RefillGaps,
     Speed,
     StreamStripes,
     continuous_speed,
@@ -43,9 +44,14 @@ def test_step_mode_stops_at_every_stripe() -> None:
 def test_continuous_mode_spreads_the_frames_over_the_range() -> None:
     assert continuous_speed((-12.0, 15.0), 900, 30.0) == pytest.approx(0.9)
     steps = list(sweep_plan(SweepConfig(stripes=900), (-12.0, 15.0), 30.0))
-    speeds = [s for s in steps if isinstance(s, Speed)]
+    stream = next(i for i, s in enumerate(steps) if isinstance(s, StreamStripes))
+    speeds = [s for s in steps[:stream] if isinstance(s, Speed)]
     assert speeds[-1].tilt_deg_s == pytest.approx(0.9)
     assert [s.expected_frames for s in steps if isinstance(s, StreamStripes)] == [900]
+    # then back at slewing speed to the slots the stream missed, before the laser goes off
+    assert isinstance(steps[stream + 1], Speed) and steps[stream + 1].tilt_deg_s > 0.9
+    assert isinstance(steps[stream + 2], RefillGaps)
+    assert isinstance(steps[stream + 3], Laser) and not steps[stream + 3].on
 
 
 def test_describe_lists_one_line_per_step() -> None:

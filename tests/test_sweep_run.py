@@ -21,10 +21,12 @@ from station.sweep_plan import (
     GrabBackground,
     Laser,
     Move,
+    RefillGaps,
     Settle,
+    Speed,
     StreamStripes,
 )
-from station.sweep_run import RigClients, SweepRun
+from station.sweep_run import RigClients, SweepRun, missed_slot_tilts
 
 
 class FakeDriver:
@@ -157,3 +159,88 @@ def test_pairs_still_queued_when_the_unit_stops_are_all_processed(rig) -> None:
     finally:
         rig.pantilt.push.close()
     assert result.stats.pairs == 12
+
+
+def test_missed_frame_slots_are_found_with_their_tilts() -> None:
+    times = [0.0, 0.1, 0.2, 0.5, 0.6, 0.71]  # 0.3 and 0.4 never came; 0.71 is a late pair
+    tilts = missed_slot_tilts(times, [(0.0, 0.0), (1.0, 10.0)], fps=10.0)
+    assert tilts == pytest.approx([3.0, 4.0])
+    assert missed_slot_tilts(times[:1], [(0.0, 0.0), (1.0, 10.0)], 10.0) == []
+
+
+class StreamingRig(FakeDriver):
+    """A pan/tilt unit that moves at its set speed, with two cameras streaming pairs at
+    ``fps`` from a thread; while ``dropping``, pairs exposed at tilts in ``lost_deg`` never
+    arrive, as if the cameras had dropped them."""
+
+    def __init__(self, endpoint: str, fps: float, lost_deg: tuple[float, float]):
+        super().__init__()
+        self.fps, self.lost_deg, self.dropping = fps, lost_deg, True
+        self.speed_deg_s, self.tilt, self.target, self.moved_at = 30.0, 0.0, 0.0, 0.0
+        self.moves: list[float] = []
+        self.lock = threading.Lock()
+        self.stop = threading.Event()
+        self.push = zmq.Context.instance().socket(zmq.PUSH)
+        self.push.connect(endpoint)
+        self.thread = threading.Thread(target=self._stream, daemon=True)
+        self.thread.start()
+
+    def tilt_at(self, t: float) -> tuple[float, bool]:
+        with self.lock:
+            travel = self.speed_deg_s * (t - self.moved_at)
+            if travel >= abs(self.target - self.tilt):
+                return self.target, False
+            return self.tilt + np.sign(self.target - self.tilt) * travel, True
+
+    def _stream(self) -> None:
+        index = 0
+        while not self.stop.wait(1.0 / self.fps):
+            t = time.monotonic()
+            tilt, moving = self.tilt_at(t)
+            if self.dropping and moving and self.lost_deg[0] <= tilt <= self.lost_deg[1]:
+                continue
+            for side in ("left", "right"):
+                header = FrameHeader(source=f"driver-{side}", seq=index, camera=side,
+                                     index=index, timestamp=t, height=480, width=640)
+                push_frame(self.push, header, np.zeros((480, 640), np.uint8))
+            index += 1
+
+    def call(self, op: str, timeout_s: float | None = None, **args):
+        reply, payload = super().call(op, timeout_s, **args)
+        now = time.monotonic()
+        if op == "speed":
+            self.speed_deg_s = args["tilt_deg_s"]
+        elif op == "move":
+            tilt, _ = self.tilt_at(now)
+            with self.lock:
+                self.tilt, self.target, self.moved_at = tilt, args["tilt_deg"], now
+            if not self.dropping:
+                self.moves.append(args["tilt_deg"])
+        elif op == "position":
+            tilt, moving = self.tilt_at(now)
+            reply.result.update(tilt_deg=tilt, moving=moving)
+            if not moving and self.target == 5.0:
+                self.dropping = False  # the stream is over
+        return reply, payload
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join()
+        self.push.close()
+
+
+def test_frame_slots_the_stream_missed_are_taken_step_by_step(rig) -> None:
+    fps = 100.0
+    unit = StreamingRig(rig.frames.getsockopt_string(zmq.LAST_ENDPOINT), fps, (3.0, 3.2))
+    rig.pantilt = unit
+    try:
+        result = SweepRun(rig, video_cameras(), fps).execute([
+            Laser(False), GrabBackground(2), Laser(True), Speed(30.0, 5.0), Move(0.0, 5.0),
+            StreamStripes(100), Speed(30.0, 30.0), RefillGaps(0.0, 0.0), Laser(False),
+            CaptureStill()])
+    finally:
+        unit.close()
+    # 0.2 deg at 5 deg/s is 0.04 s, four slots at 100 fps
+    assert result.stats.refilled >= 3 and result.stats.refilled == len(unit.moves)
+    assert sum(3.0 <= tilt <= 3.2 for tilt in unit.moves) >= 3
+    assert result.stats.pairs >= 95 + result.stats.refilled
