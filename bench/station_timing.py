@@ -38,6 +38,7 @@ SCANS = 2
 READY_TARGET_S = 5.0
 BAG_TARGET_S = 5.0 + 1.0
 POLL_S = 0.01
+STATES = ("scanning", "queued", "processing", "delivered")
 
 
 def all_running(client: RequestClient) -> bool:
@@ -66,7 +67,8 @@ def timed_scan(home: StationHome, orchestrator: RequestClient, monitor: StatusMo
             scan = queue.get(scan_id)
             if scan is None or scan.state == "failed":
                 raise RuntimeError(f"scan {scan_id} failed: {scan and scan.reason}")
-            seen.setdefault(scan.state, time.monotonic())
+            for state in STATES[:STATES.index(scan.state) + 1]:  # one may pass between polls
+                seen.setdefault(state, time.monotonic())
             if (home.root / "watch" / scan_id).exists():
                 seen.setdefault("bag", time.monotonic())
     finally:
