@@ -81,7 +81,7 @@ class PanTiltDevice:
             self._off()
 
     def detail(self) -> dict[str, Any]:
-        return {"laser": "on" if self.laser_on else "off"}
+        return {"device": self.unit.path, "laser": "on" if self.laser_on else "off"}
 
     def close(self) -> None:
         """Laser off and port closed (PanTiltUnit.close switches the laser off first)."""

@@ -38,7 +38,9 @@ class StillDevice:
         return None
 
     def detail(self) -> dict[str, Any]:
-        return {"captures": self.captures}
+        info = self.camera.device_info
+        model = f" ({info.manufacturer} {info.model}, serial {info.serial_number})" if info else ""
+        return {"device": self.camera.name + model, "captures": self.captures}
 
     def close(self) -> None:
         self.camera.close()

@@ -38,6 +38,7 @@ class CapturedFrame:
 class FrameSource(Protocol):
     """A camera delivering frames of ``width`` x ``height`` pixels at ``fps`` per second."""
 
+    name: str  # the device for people: its path, or what stands in for it
     width: int
     height: int
     fps: float
@@ -97,6 +98,7 @@ class V4l2Source(FrameSource):
                  fps: float = 30.0, exposure: float | None = None, gain: float | None = None,
                  white_balance_k: float | None = None) -> None:
         self.path = os.fspath(path)
+        self.name = self.path
         self.width, self.height, self.fps = width, height, fps
         try:
             mode = os.stat(self.path).st_mode

@@ -81,7 +81,7 @@ class VideoDevice:
                         captured.index, SEND_TIMEOUT_MS)
 
     def detail(self) -> dict[str, Any]:
-        return {"streaming": self.streaming, "sent": self.sent,
+        return {"device": self.source.name, "streaming": self.streaming, "sent": self.sent,
                 "dropped_device": self.dropped_device, "dropped_unsent": self.dropped_unsent}
 
     def close(self) -> None:

@@ -74,7 +74,9 @@ def print_status(status: dict[str, Any]) -> None:
     for name, process in status["processes"].items():
         age = process["heartbeat_age_s"]
         heard = "never heard" if age is None else f"heard {age:.1f} s ago"
-        print(f"{name:<16} {process['state']:<11} pid {process['pid']:<8} {heard}")
+        device = process.get("detail", {}).get("device")
+        print(f"{name:<16} {process['state']:<11} pid {process['pid']:<8} {heard}"
+              + (f"  {device}" if device else ""))
     queue = status["queue"]
     print(f"laser {status['laser']}; queue: {queue['queued']} queued, {queue['running']} "
           f"processing, {queue['done']} delivered, {queue['failed']} failed")

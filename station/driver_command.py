@@ -85,7 +85,7 @@ def video_device(config: StationConfig, home: StationHome, name: str,
         source = SimulatedVideoSource(sim.scene, camera, lambda t: rig_state[0].at(t),
                                       fps=settings.fps, time_scale=sim.time_scale, rig=rig,
                                       seed=0 if name == "left" else 1, start_time=0.0,
-                                      name=name)
+                                      name=f"simulated {name} camera")
         rig_state.append(RigStateReader(home.sim / "ptu.state", wait_s=RIG_WAIT_S))
     return VideoDevice(process_name("video", name), name, source,
                        home.endpoint(process_name("video", name), "frames"), context)

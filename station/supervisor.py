@@ -176,7 +176,8 @@ class Supervisor:
     # Operators' requests
     def status(self) -> dict[str, Any]:
         now = time.monotonic()
-        processes = {NAME: {"pid": os.getpid(), "state": "running", "heartbeat_age_s": 0.0}}
+        processes = {NAME: {"pid": os.getpid(), "state": "running", "heartbeat_age_s": 0.0,
+                            "detail": {}}}
         for name in self.commands:
             process = self.processes.get(name)
             heard = self.monitor.last_seen.get(name)
@@ -185,7 +186,8 @@ class Supervisor:
             state = self.states[name] if self.children else (
                 heartbeat.state if heartbeat and now - heard < 2.0 else "stopped")
             processes[name] = {"pid": pid, "state": state,
-                               "heartbeat_age_s": round(now - heard, 3) if heard else None}
+                               "heartbeat_age_s": round(now - heard, 3) if heard else None,
+                               "detail": heartbeat.detail if heartbeat else {}}
         pantilt = self.monitor.heartbeats.get("driver-pantilt")
         laser = pantilt.detail.get("laser", "unknown") if pantilt else "unknown"
         return {"processes": processes, "laser": laser, "queue": self.queue.counts()}

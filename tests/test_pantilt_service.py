@@ -27,7 +27,7 @@ def test_the_laser_goes_off_when_its_lease_runs_out(device) -> None:
     assert emulator.state().laser_on  # within the lease
     time.sleep(0.35)
     device.idle()
-    assert not emulator.state().laser_on and device.detail() == {"laser": "off"}
+    assert not emulator.state().laser_on and device.detail()["laser"] == "off"
 
 
 def test_renewing_the_lease_keeps_the_laser_on(device) -> None:

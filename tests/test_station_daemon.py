@@ -80,6 +80,12 @@ def test_status_follows_the_contract(running) -> None:
                                         "orchestrator", "worker-1"}
     assert report["laser"] == "off"
     assert set(report["queue"]) == {"queued", "running", "done", "failed"}
+    devices = {name: p["detail"].get("device") for name, p in report["processes"].items()}
+    assert devices["driver-left"] == "simulated left camera"
+    assert devices["driver-pantilt"].endswith("sim/ptu")
+    assert devices["driver-still"].startswith("simulated still camera (")
+    shown = run_station(home, "status").stdout
+    assert "simulated right camera" in shown and "laser off" in shown
 
 
 def test_a_scan_is_delivered_as_a_valid_bag_meeting_the_corner_threshold(running) -> None:
