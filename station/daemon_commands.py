@@ -95,7 +95,8 @@ def run_scan(args: argparse.Namespace, home: StationHome) -> dict[str, Any]:
     queue = JobQueue(home.queue)
     workers = sorted(path.stem for path in home.run.glob("worker-*.status"))
     monitor = StatusMonitor(zmq.Context.instance(), [home.endpoint(name, "status")
-                                                     for name in ("orchestrator", *workers)])
+                                                     for name in ("orchestrator", "supervisor",
+                                                                  *workers)])
     progress = ProgressLine(sys.stderr, enabled=args.wait and not args.json)
     try:
         scan = queue.get(scan_id)

@@ -95,7 +95,8 @@ class Supervisor:
             dispatcher.curve_secret_file, clients_dir=dispatcher.curve_clients_dir)
         return ControlServer(context, dispatcher.bind, NAME, {
             "take": self.take, "renew": self.renew, "done": self.done, "failed": self.failed,
-            "fetch": self.fetch, "deliver": self.deliver}, curve=curve)
+            "fetch": self.fetch, "deliver": self.deliver, "progress": self.progress},
+            curve=curve)
 
     def _serve(self, timeout_s: float) -> None:
         self.server.serve_one(timeout_s)
@@ -144,6 +145,14 @@ class Supervisor:
     def fetch(self, scan_id: str, worker: str) -> tuple[dict[str, Any], bytes]:
         """A remote worker's job's bundle, as one payload."""
         return {"scan_id": scan_id}, pack_folder(Path(self._held(scan_id, worker).bundle))
+
+    def progress(self, scan_id: str, worker: str, stage: str, fraction: float
+                 ) -> dict[str, Any]:
+        """A remote worker's stage, published on the supervisor's status for the operator."""
+        self._held(scan_id, worker)
+        self.publisher.event("progress", scan_id=scan_id, worker=worker, stage=stage,
+                             fraction=float(fraction))
+        return {}
 
     def deliver(self, scan_id: str, worker: str, payload: memoryview) -> dict[str, Any]:
         """Bag a remote worker's restoration (station process's OUTDIR, as one payload) into

@@ -129,8 +129,13 @@ class Worker:
         if work.exists():
             shutil.rmtree(work)
         def on_stage(stage: str) -> None:
-            self.publisher.event("progress", scan_id=scan_id, stage=stage,
-                                 fraction=stage_fraction(stage))
+            progress = {"scan_id": scan_id, "stage": stage, "fraction": stage_fraction(stage)}
+            self.publisher.event("progress", **progress)
+            if self.config.remote is not None:  # the station's operator sees it through the
+                try:                             # dispatcher; a lost one does not matter
+                    self.client.call("progress", worker=self.name, **progress)
+                except (PeerTimeoutError, RemoteError) as exc:
+                    log.warning("%s: progress not sent: %s", self.name, exc)
         try:
             if self.config.remote is None:
                 run_process(Path(job["bundle"]), work, RestoreOptions(), save_intermediates=True,

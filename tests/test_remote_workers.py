@@ -22,7 +22,12 @@ from station.config import load_config, simulated_config
 from station.folder_transfer import pack_folder, unpack_folder
 from station.home import StationHome
 from station.job_queue import JobQueue
-from station.messaging.sockets import CurveKeys, PeerTimeoutError, RequestClient
+from station.messaging.sockets import (
+    CurveKeys,
+    PeerTimeoutError,
+    RequestClient,
+    StatusMonitor,
+)
 from station.process_launcher import run_station, wait_until
 from station.supervisor import Supervisor
 
@@ -125,6 +130,8 @@ def test_only_the_worker_holding_a_job_may_fetch_or_deliver_it(dispatcher) -> No
     supervisor, scan_id, queue = dispatcher
     with pytest.raises(RuntimeError, match="not being processed by lab-1"):
         supervisor.fetch(scan_id, "lab-1")
+    with pytest.raises(RuntimeError, match="not being processed by lab-1"):
+        supervisor.progress(scan_id, "lab-1", "shading", 0.2)
     supervisor.take("lab-1", session="a")
     result, payload = supervisor.fetch(scan_id, "lab-1")
     assert result == {"scan_id": scan_id}
@@ -183,8 +190,15 @@ def test_a_worker_on_another_machine_processes_a_scan_end_to_end(tmp_path: Path)
         with pytest.raises(PeerTimeoutError):
             stranger.call("take", worker="stranger")  # an unknown key gets no answer
         stranger.close()
+        monitor = StatusMonitor(zmq.Context.instance(),
+                                [StationHome(station_home).endpoint("supervisor", "status")])
         result = run_station(station_home, "scan", "--title", "Remote", "--wait", "--json",
                              timeout=300)
+        monitor.poll(0.5)
+        monitor.close()
+        stages = [e.data["stage"] for e in monitor.events
+                  if e.name == "progress" and e.data.get("worker") == "lab-1"]
+        assert stages[0] == "loading" and "texture_map" in stages and stages[-1] == "delivering"
         scan = json.loads(result.stdout.strip().splitlines()[-1])
         assert scan["state"] == "delivered", (scan, worker.poll(), result.stderr)
         bag = Path(scan["bag"])
