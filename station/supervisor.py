@@ -2,8 +2,9 @@
 
 It starts the simulated rig (if configured), the four drivers, the orchestrator and N workers
 as child processes, restarts any that exits unexpectedly (at most ``RESTARTS`` times in
-``RESTART_WINDOW_S``, after which it is ``failed``), and runs the job dispatcher: workers take,
-renew and acknowledge jobs through its control endpoint, and expired leases are requeued.
+``RESTART_WINDOW_S``, after which it is ``failed``), and answers the job dispatcher's requests
+(station.dispatcher) on its control endpoint, and on a tcp endpoint for workers on other
+machines if configured; expired leases are requeued every second.
 ``status`` reports every process with its heartbeat age, the laser and the queue; ``down``
 (or SIGTERM/SIGINT) stops the orchestrator first (its sweep ends with the laser off), then the
 workers, the drivers and the rig, and ``station up`` exits 0.
@@ -13,7 +14,6 @@ from __future__ import annotations
 
 import logging
 import os
-import shutil
 import subprocess
 import time
 from collections import deque
@@ -23,16 +23,10 @@ from typing import Any
 import zmq
 
 from station import sd_notify
-from station.config import DispatcherConfig, StationConfig
-from station.folder_transfer import pack_folder, unpack_folder
+from station.config import StationConfig
+from station.dispatcher import Dispatcher
 from station.home import StationHome
-from station.job_queue import JobQueue, Scan
-from station.messaging.sockets import (
-    ControlServer,
-    CurveKeys,
-    StatusMonitor,
-    StatusPublisher,
-)
+from station.messaging.sockets import ControlServer, StatusMonitor, StatusPublisher
 from station.process_launcher import (
     DRIVER_COMMANDS,
     SIM_RIG,
@@ -74,29 +68,14 @@ class Supervisor:
         self.processes: dict[str, subprocess.Popen] = {}
         self.states: dict[str, str] = {name: "starting" for name in self.commands}
         self.restarts: dict[str, deque[float]] = {name: deque() for name in self.commands}
-        self.queue = JobQueue(home.queue, lease_s=config.job_lease_s)
-        self.sessions: dict[str, str] = {}  # worker session: the scan last handed to it
         context = zmq.Context.instance()
         self.publisher = StatusPublisher(context, home.endpoint(NAME, "status"), NAME)
+        self.dispatcher = Dispatcher(home, config, self.publisher)
         self.server = ControlServer(context, home.endpoint(NAME, "control"), NAME, {
-            "take": self.take, "renew": self.renew, "done": self.done, "failed": self.failed,
-            "status": self.status, "down": self.down})
-        self.remote_server = self._remote_server(context, config.dispatcher)
+            **self.dispatcher.handlers(), "status": self.status, "down": self.down})
+        self.remote_server = self.dispatcher.remote_server(context, NAME)
         self.monitor = StatusMonitor(context, [home.endpoint(n, "status")
                                                for n in self.commands if n != "sim-rig"])
-
-    def _remote_server(self, context: zmq.Context, dispatcher: DispatcherConfig | None
-                       ) -> ControlServer | None:
-        """The dispatcher's endpoint for workers on other machines, if configured: the
-        workers' operations only, CURVE-authenticated beyond the loopback interface."""
-        if dispatcher is None:
-            return None
-        curve = None if dispatcher.curve_secret_file is None else CurveKeys(
-            dispatcher.curve_secret_file, clients_dir=dispatcher.curve_clients_dir)
-        return ControlServer(context, dispatcher.bind, NAME, {
-            "take": self.take, "renew": self.renew, "done": self.done, "failed": self.failed,
-            "fetch": self.fetch, "deliver": self.deliver, "progress": self.progress},
-            curve=curve)
 
     def _serve(self, timeout_s: float) -> None:
         self.server.serve_one(timeout_s)
@@ -115,73 +94,6 @@ class Supervisor:
         wait_running(self.home, {n: p for n, p in self.processes.items()
                                  if n in DRIVER_COMMANDS}, STARTUP_TIMEOUT_S)
 
-    # Dispatcher (workers' requests)
-    def take(self, worker: str, session: str | None = None) -> dict[str, Any]:
-        """The next job for ``worker``. A job already handed to this same worker process
-        (``session``), whose reply it never received, is handed to it again rather than
-        left to its lease; a job held under an earlier session (a worker that restarted)
-        waits for its lease to expire, so it counts as a new attempt."""
-        held = self.sessions.get(session) if session else None
-        scan = self.queue.get(held) if held else None
-        if scan is None or scan.state != "processing" or scan.worker != worker \
-                or not self.queue.renew(scan.scan_id, worker):
-            scan = self.queue.take(worker)
-        if scan is None:
-            return {}
-        if session:
-            self.sessions[session] = scan.scan_id
-        return self._job(scan)
-
-    @staticmethod
-    def _job(scan: Scan) -> dict[str, Any]:
-        return {**scan.as_json(), "bundle": scan.bundle, "notes": scan.notes}
-
-    def _held(self, scan_id: str, worker: str) -> Scan:
-        scan = self.queue.get(scan_id)
-        if scan is None or scan.state != "processing" or scan.worker != worker:
-            raise RuntimeError(f"scan {scan_id} is not being processed by {worker}")
-        return scan
-
-    def fetch(self, scan_id: str, worker: str) -> tuple[dict[str, Any], bytes]:
-        """A remote worker's job's bundle, as one payload."""
-        return {"scan_id": scan_id}, pack_folder(Path(self._held(scan_id, worker).bundle))
-
-    def progress(self, scan_id: str, worker: str, stage: str, fraction: float
-                 ) -> dict[str, Any]:
-        """A remote worker's stage, published on the supervisor's status for the operator."""
-        self._held(scan_id, worker)
-        self.publisher.event("progress", scan_id=scan_id, worker=worker, stage=stage,
-                             fraction=float(fraction))
-        return {}
-
-    def deliver(self, scan_id: str, worker: str, payload: memoryview) -> dict[str, Any]:
-        """Bag a remote worker's restoration (station process's OUTDIR, as one payload) into
-        the watch folder here, as a local worker would."""
-        from station.bag_delivery import deliver_to_watch_folder, failure_reason
-
-        scan = self._held(scan_id, worker)
-        work = self.home.root / "work" / f"{scan_id}.{worker}"
-        shutil.rmtree(work, ignore_errors=True)
-        try:
-            restored = unpack_folder(payload, work, f"{worker}'s restoration of {scan_id}")
-            bag = deliver_to_watch_folder(self._job(scan), restored, self.home, self.config)
-        except OSError as exc:  # the worker reports it as the job's reason
-            raise RuntimeError(failure_reason(exc)) from None
-        finally:
-            shutil.rmtree(work, ignore_errors=True)
-        self.queue.delivered(scan_id, bag)
-        return {"bag": str(bag)}
-
-    def renew(self, scan_id: str, worker: str) -> dict[str, Any]:
-        return {"renewed": self.queue.renew(scan_id, worker)}
-
-    def done(self, scan_id: str, worker: str, bag: str) -> dict[str, Any]:
-        self.queue.delivered(scan_id, Path(bag))
-        return {"state": "delivered"}
-
-    def failed(self, scan_id: str, worker: str, reason: str) -> dict[str, Any]:
-        return {"state": self.queue.attempt_failed(scan_id, worker, reason)}
-
     # Operators' requests
     def status(self) -> dict[str, Any]:
         now = time.monotonic()
@@ -199,7 +111,8 @@ class Supervisor:
                                "detail": heartbeat.detail if heartbeat else {}}
         pantilt = self.monitor.heartbeats.get("driver-pantilt")
         laser = pantilt.detail.get("laser", "unknown") if pantilt else "unknown"
-        return {"processes": processes, "laser": laser, "queue": self.queue.counts()}
+        return {"processes": processes, "laser": laser,
+                "queue": self.dispatcher.queue.counts()}
 
     def down(self) -> dict[str, Any]:
         self.stopping = True
@@ -246,7 +159,7 @@ class Supervisor:
                 self.monitor.poll(0.0)
                 self._supervise()
                 if time.monotonic() > next_expiry:
-                    self.queue.expire_leases()
+                    self.dispatcher.queue.expire_leases()
                     next_expiry = time.monotonic() + 1.0
         finally:
             self.publisher.state = "stopped"
@@ -256,5 +169,5 @@ class Supervisor:
                 self.remote_server.close()
             self.monitor.close()
             self.publisher.close()
-            self.queue.close()
+            self.dispatcher.queue.close()
             pid_file(self.home).unlink(missing_ok=True)

@@ -40,7 +40,7 @@ def station(tmp_path: Path):
         while not stop.is_set():
             supervisor._serve(0.02)
         for part in (supervisor.server, supervisor.monitor, supervisor.publisher,
-                     supervisor.queue):
+                     supervisor.dispatcher.queue):
             part.close()
     thread = threading.Thread(target=dispatch, daemon=True)
     thread.start()

@@ -19,6 +19,7 @@ import zmq.auth
 from processing.errors import InputError
 from sim.rig_config import simulated_rig_toml
 from station.config import load_config, simulated_config
+from station.dispatcher import Dispatcher
 from station.folder_transfer import pack_folder, unpack_folder
 from station.home import StationHome
 from station.job_queue import JobQueue
@@ -27,9 +28,9 @@ from station.messaging.sockets import (
     PeerTimeoutError,
     RequestClient,
     StatusMonitor,
+    StatusPublisher,
 )
 from station.process_launcher import run_station, wait_until
-from station.supervisor import Supervisor
 
 
 def test_a_folder_survives_the_round_trip(tmp_path: Path) -> None:
@@ -97,51 +98,47 @@ def free_port() -> int:
 
 @pytest.fixture
 def dispatcher(tmp_path: Path):
-    config = simulated_config().model_copy(update={"dispatcher": load_config(write(
-        tmp_path / "d.toml", simulated_rig_toml("checker-curl", stripes=100)
-        + f'[dispatcher]\nbind = "tcp://127.0.0.1:{free_port()}"\n')).dispatcher})
     home = StationHome(tmp_path / "home")
-    supervisor = Supervisor(home, config, None, children=False)
+    publisher = StatusPublisher(zmq.Context.instance(), home.endpoint("supervisor", "status"),
+                                "supervisor")
+    dispatcher = Dispatcher(home, simulated_config(), publisher)
     bundle = tmp_path / "bundle"
     bundle.mkdir()
     (bundle / "scan.json").write_text("{}")
     queue = JobQueue(home.queue)
     scan_id = queue.new_scan("Map", None, None)
     queue.enqueue(scan_id, bundle)
-    yield supervisor, scan_id, queue
+    yield dispatcher, scan_id, queue
     queue.close()
-    supervisor.server.close()
-    supervisor.remote_server.close()
-    supervisor.monitor.close()
-    supervisor.publisher.close()
-    supervisor.queue.close()
+    dispatcher.queue.close()
+    publisher.close()
 
 
 def test_a_job_whose_reply_was_lost_is_handed_to_the_same_worker_again(dispatcher) -> None:
-    supervisor, scan_id, queue = dispatcher
-    assert supervisor.take("lab-1", session="a")["scan_id"] == scan_id
-    assert supervisor.take("lab-1", session="a")["scan_id"] == scan_id  # the reply was lost
+    jobs, scan_id, queue = dispatcher
+    assert jobs.take("lab-1", session="a")["scan_id"] == scan_id
+    assert jobs.take("lab-1", session="a")["scan_id"] == scan_id  # the reply was lost
     assert queue.get(scan_id).attempts == 1
-    assert supervisor.take("lab-1", session="b") == {}  # restarted: the lease decides
+    assert jobs.take("lab-1", session="b") == {}  # restarted: the lease decides
     assert queue.get(scan_id).worker == "lab-1"
 
 
 def test_only_the_worker_holding_a_job_may_fetch_or_deliver_it(dispatcher) -> None:
-    supervisor, scan_id, queue = dispatcher
+    jobs, scan_id, queue = dispatcher
     with pytest.raises(RuntimeError, match="not being processed by lab-1"):
-        supervisor.fetch(scan_id, "lab-1")
+        jobs.fetch(scan_id, "lab-1")
     with pytest.raises(RuntimeError, match="not being processed by lab-1"):
-        supervisor.progress(scan_id, "lab-1", "shading", 0.2)
-    supervisor.take("lab-1", session="a")
-    result, payload = supervisor.fetch(scan_id, "lab-1")
+        jobs.progress(scan_id, "lab-1", "shading", 0.2)
+    jobs.take("lab-1", session="a")
+    result, payload = jobs.fetch(scan_id, "lab-1")
     assert result == {"scan_id": scan_id}
-    assert unpack_folder(payload, supervisor.home.root / "got", "x").joinpath("scan.json").exists()
+    assert unpack_folder(payload, jobs.home.root / "got", "x").joinpath("scan.json").exists()
     with pytest.raises(RuntimeError, match="not being processed by lab-2"):
-        supervisor.deliver(scan_id, "lab-2", memoryview(pack_folder(supervisor.home.root)))
+        jobs.deliver(scan_id, "lab-2", memoryview(pack_folder(jobs.home.root)))
     with pytest.raises(InputError, match="lab-1's restoration"):
-        supervisor.deliver(scan_id, "lab-1", memoryview(b"garbage"))
+        jobs.deliver(scan_id, "lab-1", memoryview(b"garbage"))
     assert queue.get(scan_id).state == "processing"
-    assert not any((supervisor.home.root / "work").glob("*"))  # nothing left behind
+    assert not any((jobs.home.root / "work").glob("*"))  # nothing left behind
 
 
 def curve_keys(folder: Path) -> dict[str, Path]:
