@@ -70,6 +70,7 @@ class Worker:
         self.config = config
         self.context = context or zmq.Context.instance()
         self.stopping = threading.Event()
+        self.dispatcher_silent = False
         self.session = uuid.uuid4().hex  # this process's asks for jobs, told apart from a
         # restarted worker's of the same name
         remote = config.remote
@@ -89,12 +90,7 @@ class Worker:
             with running(self.publisher, self.stopping.set) as watchdog:
                 while not self.stopping.is_set():
                     watchdog.ping()
-                    try:
-                        job = self.client.call("take", worker=self.name,
-                                               session=self.session)[0].result
-                    except PeerTimeoutError:
-                        log.warning("%s: the dispatcher does not answer", self.name)
-                        job = {}
+                    job = self._ask_for_job()
                     if not job:
                         self.stopping.wait(IDLE_S)
                         continue
@@ -103,6 +99,22 @@ class Worker:
                     self.publisher.detail = {}
         finally:
             self.client.close()
+
+    def _ask_for_job(self) -> dict[str, Any]:
+        """The dispatcher's next job, or {}; a dispatcher that stops or starts answering again
+        is logged once each time, not at every ask."""
+        try:
+            job = self.client.call("take", worker=self.name, session=self.session)[0].result
+        except PeerTimeoutError:
+            if not self.dispatcher_silent:
+                log.warning("%s: the dispatcher at %s does not answer; asking again until it "
+                            "does", self.name, self.endpoint)
+            self.dispatcher_silent = True
+            return {}
+        if self.dispatcher_silent:
+            log.warning("%s: the dispatcher answers again", self.name)
+        self.dispatcher_silent = False
+        return job
 
     def _work(self, job: dict[str, Any]) -> None:
         done = threading.Event()

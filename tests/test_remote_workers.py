@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import json
+import logging
 import socket
 import subprocess
 import sys
@@ -222,3 +223,16 @@ def test_station_keys_writes_a_pair_once_with_a_private_secret(tmp_path: Path) -
     again = run_station(tmp_path / "home", "keys", "lab-2", "-o", str(tmp_path / "keys"))
     assert again.returncode == 2 and "already exists" in again.stderr
 
+
+
+def test_a_dispatcher_that_does_not_answer_is_logged_once(tmp_path: Path, caplog) -> None:
+    from station.worker import Worker
+
+    worker = Worker("worker-1", StationHome(tmp_path / "home"), simulated_config())
+    try:
+        with caplog.at_level(logging.WARNING):
+            assert worker._ask_for_job() == {} and worker._ask_for_job() == {}
+    finally:
+        worker.client.close()
+        worker.publisher.close()
+    assert sum("does not answer" in r.getMessage() for r in caplog.records) == 1
