@@ -7,6 +7,7 @@ then the four drivers. ``wait_running`` returns once every driver's heartbeat sa
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -27,6 +28,7 @@ DRIVER_COMMANDS = {
     "driver-right": ("driver", "video", "--name", "right"),
 }
 DRIVERS = tuple(DRIVER_COMMANDS)
+LOG_ROTATE_BYTES = 10 * 1024 * 1024  # a process's log is started afresh past this size
 
 
 def run_station(home: Path, *command: str, timeout: float = 300.0
@@ -42,10 +44,13 @@ def log_path(home: StationHome, name: str) -> Path:
 
 def station_process(home: StationHome, config: Path | None, *command: str) -> subprocess.Popen:
     """One ``station`` sub-command as a child process; its stderr goes to HOME/logs/NAME.log,
-    NAME being the process name (``driver-left``, ``worker-1``, ...)."""
+    NAME being the process name (``driver-left``, ``worker-1``, ...), which is rotated to
+    NAME.log.1 when it has grown past LOG_ROTATE_BYTES."""
     name = _process_name(command)
     log = log_path(home, name)
     log.parent.mkdir(parents=True, exist_ok=True)
+    if log.exists() and log.stat().st_size > LOG_ROTATE_BYTES:
+        os.replace(log, log.with_name(log.name + ".1"))
     options = () if config is None else ("--config", str(config))
     with open(log, "a") as stderr:
         process = subprocess.Popen([sys.executable, "-m", "station.cli", "--home",
