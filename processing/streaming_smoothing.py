@@ -7,7 +7,8 @@ before the sweep ends. Every ``batch`` stripes, the points of stripes at least `
 stripes old are smoothed against the cloud so far. A settled point is re-opened if a later
 stripe brings a point within the radius of it, whatever the geometry (a grazing stripe, a
 stripe out of order), so the final cloud is the same as ``smooth_cloud`` of the whole sweep;
-what is left when the sweep ends is the last ``guard + batch`` stripes.
+what is left when the sweep ends is fewer than the last ``guard + batch`` stripes and any
+re-opened points.
 """
 
 from __future__ import annotations

@@ -19,21 +19,8 @@ import numpy as np
 
 from processing.camera import Camera
 from processing.stereo_geometry import relative_pose, triangulate
+from processing.stereo_options import DEFAULT_STEREO, StereoOptions
 from processing.stripe_peaks import DEFAULT_PEAKS, PeakOptions, StripePoints, detect_stripe
-
-
-@dataclass(frozen=True)
-class StereoOptions:
-    """Matching and outlier settings (pixels, mm, world z)."""
-
-    max_line_gap: int = 2  # right stripe peaks at most this many scan lines apart are joined
-    max_position_jump: float = 3.0  # ... and at most this many pixels apart across them
-    min_crossing_sine: float = 0.05  # epipolar line and stripe segment: minimum angle (sine)
-    max_reprojection_px: float = 0.5
-    z_range_mm: tuple[float, float] = (-5.0, 200.0)
-
-
-DEFAULT_STEREO = StereoOptions()
 
 
 def essential_matrix(left: Camera, right: Camera) -> np.ndarray:

@@ -1,6 +1,7 @@
 """The `station` command line's arguments (interfaces.md, "Commands"), kept apart from the
 commands themselves: every station process parses its command line, and only the command it
-runs is then imported (a driver never loads the calibration or restoration code)."""
+runs is then imported (a driver never loads the calibration, reconstruction or restoration
+code); the defaults shown come from light modules of settings."""
 
 from __future__ import annotations
 
@@ -9,8 +10,8 @@ from pathlib import Path
 
 from processing.restore_defaults import DEFAULT_DPI, DEFAULT_MESH_SPACING_PX
 from processing.smoothing_options import SmoothingOptions
+from processing.stereo_options import StereoOptions
 from processing.stripe_peaks import PEAK_METHODS, PeakOptions
-from processing.stripe_stereo import StereoOptions
 from station import __version__
 
 DESCRIPTION = "The document scanning station's command line."

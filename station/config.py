@@ -109,7 +109,8 @@ class SimConfig(_Section):
 
 
 def _tcp_with_keys(endpoint: str, keys: dict[str, Path | None], key: str) -> None:
-    """A tcp:// endpoint; beyond the loopback interface every CURVE key file is required."""
+    """A tcp:// endpoint with all of its CURVE key files or none; beyond the loopback interface,
+    all."""
     from station.messaging.sockets import EndpointError, is_local
 
     if not endpoint.startswith("tcp://"):
@@ -119,6 +120,8 @@ def _tcp_with_keys(endpoint: str, keys: dict[str, Path | None], key: str) -> Non
     except EndpointError as exc:
         raise ValueError(f"{key}: {exc}") from None
     missing = [name for name, value in keys.items() if value is None]
+    if missing and len(missing) < len(keys):
+        raise ValueError(f"{missing[0]} is required with the other CURVE key file")
     if missing and not local:
         raise ValueError(f"{missing[0]} is required: {endpoint} is beyond the loopback "
                          "interface, so it needs CURVE keys")

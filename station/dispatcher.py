@@ -32,6 +32,7 @@ class Dispatcher:
         self.publisher = publisher
         self.queue = JobQueue(home.queue, lease_s=config.job_lease_s)
         self.sessions: dict[str, str] = {}  # worker session: the scan last handed to it
+        self.stopping = False  # set while the station stops: no new jobs are handed out
 
     def handlers(self) -> dict[str, Handler]:
         """The operations of the station's own workers."""
@@ -55,6 +56,8 @@ class Dispatcher:
         (``session``), whose reply it never received, is handed to it again rather than
         left to its lease; a job held under an earlier session (a worker that restarted)
         waits for its lease to expire, so it counts as a new attempt."""
+        if self.stopping:
+            return {}
         held = self.sessions.get(session) if session else None
         scan = self.queue.get(held) if held else None
         if scan is None or scan.state != "processing" or scan.worker != worker \
@@ -111,7 +114,14 @@ class Dispatcher:
 
     def done(self, scan_id: str, worker: str, bag: str) -> dict[str, Any]:
         self.queue.delivered(scan_id, Path(bag))
+        self._forget(scan_id)
         return {"state": "delivered"}
 
     def failed(self, scan_id: str, worker: str, reason: str) -> dict[str, Any]:
+        self._forget(scan_id)
         return {"state": self.queue.attempt_failed(scan_id, worker, reason)}
+
+    def _forget(self, scan_id: str) -> None:
+        """The sessions that were handed ``scan_id``, now that its attempt has ended."""
+        for session in [s for s, held in self.sessions.items() if held == scan_id]:
+            del self.sessions[session]

@@ -25,13 +25,13 @@ def unpack_folder(data: bytes | memoryview, target: Path, what: str) -> Path:
     """Extract tar bytes into the new folder ``target``; anything but plain files and folders
     inside it (links, devices, absolute or parent paths) is refused, naming ``what``."""
     target = Path(target)
-    target.mkdir(parents=True)
     try:
         with tarfile.open(fileobj=io.BytesIO(bytes(data)), mode="r:") as tar:
-            for member in tar.getmembers():
-                if not (member.isfile() or member.isdir()):
-                    raise InputError(what, f"{member.name}: not a plain file")
+            odd = [m.name for m in tar.getmembers() if not (m.isfile() or m.isdir())]
+            if odd:
+                raise InputError(what, f"{odd[0]}: not a plain file")
+            target.mkdir(parents=True)
             tar.extractall(target, filter="data")
-    except (tarfile.TarError, ValueError) as exc:
+    except tarfile.TarError as exc:
         raise InputError(what, f"not a folder archive: {exc}") from None
     return target

@@ -1,8 +1,10 @@
 """Starting and stopping the station's device processes (interfaces.md, "Running station").
 
-With a ``[sim]`` configuration the simulated pan/tilt unit (`station sim-rig`) starts first;
-then the four drivers. ``wait_running`` returns once every driver's heartbeat says
-``running``, and names the first process that exited instead.
+Every process starts at once, except that with a ``[sim]`` configuration the pan/tilt driver
+waits for the simulated unit (`station sim-rig`) to publish its pseudo-terminal; the simulated
+cameras wait for the unit themselves. ``wait_running`` returns once every driver's heartbeat
+says ``running``, and names the first process that exited instead. ``stop_all`` stops them in
+stages.
 """
 
 from __future__ import annotations

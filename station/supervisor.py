@@ -2,9 +2,9 @@
 
 It starts the simulated rig (if configured), the four drivers, the orchestrator and N workers
 as child processes, restarts any that exits unexpectedly (at most ``RESTARTS`` times in
-``RESTART_WINDOW_S``, after which it is ``failed``), and answers the job dispatcher's requests
-(station.dispatcher) on its control endpoint, and on a tcp endpoint for workers on other
-machines if configured; expired leases are requeued every second.
+``RESTART_WINDOW_S``, after which it is ``failed``), and answers the workers' requests to the
+job dispatcher (station.dispatcher) on its control endpoint, and on a tcp endpoint for workers
+on other machines if configured; expired leases are requeued every second.
 ``status`` reports every process with its heartbeat age, the laser and the queue; ``down``
 (or SIGTERM/SIGINT) stops the orchestrator first (its sweep ends with the laser off), then the
 workers, the drivers and the rig, and ``station up`` exits 0.
@@ -163,6 +163,7 @@ class Supervisor:
                     next_expiry = time.monotonic() + 1.0
         finally:
             self.publisher.state = "stopped"
+            self.dispatcher.stopping = True  # workers finish their jobs but take no new ones
             stop_all(self.processes, meanwhile=lambda: self._serve(0.05))
             self.server.close()
             if self.remote_server is not None:

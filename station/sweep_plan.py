@@ -7,7 +7,8 @@ The same plan runs on the hardware and on the simulated rig, can be listed witho
   stereo pair is taken per stripe;
 - continuous: the unit moves at the constant speed that spreads ``stripes`` frames over the
   range while both cameras stream, and every stereo pair on the way is used; the frame slots
-  that brought no pair are taken afterwards, step by step, so a dropped frame leaves no gap.
+  between two pairs that brought no pair are taken afterwards, step by step, so a dropped frame
+  leaves no gap in the page.
 
 Both start with laser-off background pairs and end with the laser off and the still image.
 """

@@ -176,7 +176,7 @@ class SweepRun:
         self._smoother = StreamingSmoother()
         self._points = 0
         self._stripes_found = 0  # pairs whose stripe gave points
-        self._stream_times: list[float] = []  # exposure times of the pairs streamed
+        self._stream_times: list[float] = []  # exposure times of the stripe pairs processed
         self._positions: list[tuple[float, float]] = []  # (time, tilt) while streaming
         self._started = time.monotonic()
 
@@ -321,6 +321,7 @@ class SweepRun:
         self._smoother.add(cloud.points, cloud.weights)
         self._points += len(cloud)
         self._stripes_found += bool(len(cloud))
+        self._stream_times.append(pair.timestamp)
         stats.pairs += 1
 
     def _await_arrival(self, intake: _Intake, stats: SweepStats, *, process: bool,
@@ -345,18 +346,17 @@ class SweepRun:
             pair = self._frames(0.02, intake, stats)
             if pair is not None and process:
                 self._process(pair, stats)
-                self._stream_times.append(pair.timestamp)
 
     def _process_queued(self, until: float, intake: _Intake, stats: SweepStats) -> None:
         """Process the pairs exposed up to monotonic time ``until`` that are still queued."""
         deadline = time.monotonic() + FRAME_WAIT_S
         while time.monotonic() < deadline:
+            self._check(stats)  # an abort or a silent driver ends it; the lease is renewed
             pair = self._frames(0.1, intake, stats)
             if pair is not None and pair.timestamp > until:
                 return
             if pair is not None:
                 self._process(pair, stats)
-                self._stream_times.append(pair.timestamp)
                 deadline = time.monotonic() + FRAME_WAIT_S
 
     def _capture_still(self) -> tuple[bytes, str]:

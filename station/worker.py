@@ -130,7 +130,8 @@ class Worker:
         finally:
             done.set()
             renewer.join()
-        self._report("done", scan_id=job["scan_id"], worker=self.name, bag=str(bag))
+        if self.config.remote is None:  # a remote worker's bag was recorded when delivered
+            self._report("done", scan_id=job["scan_id"], worker=self.name, bag=str(bag))
 
     def process(self, job: dict[str, Any]) -> Path:
         """Restore the bundle and deliver its bag; returns the bag. On a processing machine

@@ -73,6 +73,9 @@ def test_remote_endpoints_need_keys_beyond_the_loopback(tmp_path: Path) -> None:
     rig = simulated_rig_toml("checker-curl", stripes=100)
     with pytest.raises(InputError, match=r"dispatcher\.curve_secret_file is required"):
         load_config(write(tmp_path / "a.toml", rig + '[dispatcher]\nbind = "tcp://0.0.0.0:5570"\n'))
+    with pytest.raises(InputError, match="required with the other CURVE key file"):
+        load_config(write(tmp_path / "g.toml", rig + '[dispatcher]\nbind = "tcp://127.0.0.1:5570"'
+                          '\ncurve_secret_file = "s.key_secret"\n'))
     with pytest.raises(InputError, match="not a tcp:// endpoint"):
         load_config(write(tmp_path / "b.toml", rig + '[dispatcher]\nbind = "ipc:///tmp/x"\n'))
     with pytest.raises(InputError, match="workers: 0 leaves nothing"):
@@ -122,6 +125,10 @@ def test_a_job_whose_reply_was_lost_is_handed_to_the_same_worker_again(dispatche
     assert queue.get(scan_id).attempts == 1
     assert jobs.take("lab-1", session="b") == {}  # restarted: the lease decides
     assert queue.get(scan_id).worker == "lab-1"
+    jobs.failed(scan_id, "lab-1", "the disk is full")
+    assert jobs.sessions == {}  # the attempt has ended
+    jobs.stopping = True  # the station stops: nothing new is handed out
+    assert queue.get(scan_id).state == "queued" and jobs.take("lab-1", session="c") == {}
 
 
 def test_only_the_worker_holding_a_job_may_fetch_or_deliver_it(dispatcher) -> None:
