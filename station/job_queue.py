@@ -156,6 +156,9 @@ class JobQueue:
 
     def take(self, worker: str) -> Scan | None:
         """The oldest queued scan, now processing under ``worker``'s lease."""
+        if self._db.execute("SELECT 1 FROM scans WHERE state = 'queued' LIMIT 1").fetchone() \
+                is None:
+            return None  # idle workers ask often: no write lock when there is nothing to take
         with self._transaction() as db:
             row = db.execute("SELECT scan_id FROM scans WHERE state = 'queued' "
                              "ORDER BY created LIMIT 1").fetchone()
