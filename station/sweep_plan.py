@@ -109,10 +109,7 @@ def sweep_plan(sweep: SweepConfig, tilt_range: tuple[float, float], fps: float
     yield Settle(LIGHT_SETTLE_S)
     if sweep.mode == "step":
         for i, tilt in enumerate(np.linspace(start, end, sweep.stripes)):
-            yield Move(sweep.pan_deg, float(tilt))
-            yield AwaitArrival()
-            yield Settle(sweep.settle_s)
-            yield GrabStripe()
+            yield from stripe_at(sweep.pan_deg, float(tilt), sweep.settle_s)
             if (i + 1) % CHECKPOINT_EVERY == 0:
                 yield Checkpoint(f"stripe {i + 1}")
     else:
@@ -124,6 +121,11 @@ def sweep_plan(sweep: SweepConfig, tilt_range: tuple[float, float], fps: float
     yield Laser(False)
     yield Checkpoint("sweep done")
     yield CaptureStill()
+
+
+def stripe_at(pan_deg: float, tilt_deg: float, settle_s: float) -> tuple[Step, ...]:
+    """Step-and-shoot at one tilt: move there, wait, let the image settle, take one pair."""
+    return Move(pan_deg, tilt_deg), AwaitArrival(), Settle(settle_s), GrabStripe()
 
 
 def continuous_speed(tilt_range: tuple[float, float], frames: int, fps: float) -> float:

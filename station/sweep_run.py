@@ -52,6 +52,7 @@ from station.sweep_plan import (
     Speed,
     Step,
     StreamStripes,
+    stripe_at,
 )
 
 log = logging.getLogger(__name__)
@@ -240,8 +241,7 @@ class SweepRun:
             self._await_arrival(intake, stats, process=True, expected=step.expected_frames)
         elif isinstance(step, RefillGaps):
             for tilt in missed_slot_tilts(self._stream_times, self._positions, self.fps):
-                for sub_step in (Move(step.pan_deg, tilt), AwaitArrival(), Settle(step.settle_s),
-                                 GrabStripe()):
+                for sub_step in stripe_at(step.pan_deg, tilt, step.settle_s):
                     self._check(stats)
                     self._run_step(sub_step, intake, stats)
                 stats.refilled += 1
