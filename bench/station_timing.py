@@ -29,8 +29,8 @@ from sim.rig_config import simulated_rig_toml
 from station.config import DEFAULT_SCENE
 from station.home import StationHome
 from station.job_queue import JobQueue
-from station.messaging.sockets import PeerTimeoutError, RequestClient, StatusMonitor
-from station.process_launcher import run_station, wait_until
+from station.messaging.sockets import RequestClient, StatusMonitor
+from station.process_launcher import run_station, start_station
 
 TITLE = "Station on the simulated rig: start-up, sweep end to bag, stop"
 FULL_STILL = (3072, 2048)  # the still camera's own resolution
@@ -39,14 +39,6 @@ READY_TARGET_S = 5.0
 BAG_TARGET_S = 5.0 + 1.0
 POLL_S = 0.01
 STATES = ("scanning", "queued", "processing", "delivered")
-
-
-def all_running(client: RequestClient) -> bool:
-    try:
-        status = client.call("status", timeout_s=0.5)[0].result
-    except PeerTimeoutError:
-        return False
-    return all(p["state"] == "running" for p in status["processes"].values())
 
 
 def timed_scan(home: StationHome, orchestrator: RequestClient, monitor: StatusMonitor,
@@ -95,26 +87,18 @@ def station_rows(folder: Path, label: str, config: Path | None) -> list[dict[str
     rows: list[dict[str, object]] = []
     home = StationHome(folder / "home")
     context = zmq.Context.instance()
-    options = [] if config is None else ["--config", str(config)]
     start = time.monotonic()
-    up = subprocess.Popen([sys.executable, "-m", "station.cli", "--home", str(home.root), "up",
-                           *options], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                          text=True)
-    supervisor = RequestClient(context, home.endpoint("supervisor", "control"), "bench")
+    up = start_station(home, config)
+    ready_s = time.monotonic() - start
+    rows.append({"station": label, "measure": "station up to all running", "seconds": ready_s,
+                 "target s": READY_TARGET_S, "target / measured": READY_TARGET_S / ready_s})
     orchestrator = RequestClient(context, home.endpoint("orchestrator", "control"), "bench")
     monitor = StatusMonitor(context, [home.endpoint("orchestrator", "status")])
     try:
-        wait_until(lambda: up.poll() is None and all_running(supervisor), 120.0,
-                   "the station to start")
-        ready_s = time.monotonic() - start
-        rows.append({"station": label, "measure": "station up to all running",
-                     "seconds": ready_s, "target s": READY_TARGET_S,
-                     "target / measured": READY_TARGET_S / ready_s})
         scans = [timed_scan(home, orchestrator, monitor, f"Bench scan {i + 1}")
                  for i in range(SCANS)]
     finally:
-        for client in (supervisor, orchestrator):
-            client.close()
+        orchestrator.close()
         monitor.close()
         stopping = time.monotonic()
         run_station(home.root, "down")

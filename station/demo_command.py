@@ -9,13 +9,11 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 from station.home import StationHome
-from station.process_launcher import log_path, run_station, wait_until
+from station.process_launcher import log_path, run_station, start_station
 
 STARTUP_S = 120.0
 
@@ -26,27 +24,16 @@ def run_demo(outdir: Path, scene: str | None = None) -> Path:
     if home.exists():
         shutil.rmtree(home)
     home.mkdir(parents=True)
-    config: list[str] = []
+    config = None
     if scene is not None:
         from sim.rig_config import simulated_rig_toml
 
-        (outdir / "station.toml").write_text(simulated_rig_toml(scene, stripes=640))
-        config = ["--config", str(outdir / "station.toml")]
+        config = outdir / "station.toml"
+        config.write_text(simulated_rig_toml(scene, stripes=640))
     print(f"starting the station on the simulated rig (home {home}) ...", flush=True)
     start = time.monotonic()
-    up = subprocess.Popen([sys.executable, "-m", "station.cli", "--home", str(home), "up",
-                           *config], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                          text=True)
+    up = start_station(StationHome(home), config, STARTUP_S)
     try:
-        def running() -> bool:
-            if up.poll() is not None:
-                raise RuntimeError(f"station up exited: {up.stderr.read().strip()}")
-            status = run_station(home, "status", "--json")
-            if status.returncode != 0:
-                return False
-            states = [p["state"] for p in json.loads(status.stdout)["processes"].values()]
-            return all(state == "running" for state in states)
-        wait_until(running, STARTUP_S, "the station to start")
         print(f"station ready in {time.monotonic() - start:.1f} s; scanning ...", flush=True)
         scan = run_station(home, "scan", "--title", "Demo: folded map", "--operator", "demo",
                         "--wait", "--json", timeout=1000.0)

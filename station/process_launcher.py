@@ -21,7 +21,7 @@ import zmq
 
 from station.config import StationConfig
 from station.home import StationHome
-from station.messaging.sockets import StatusMonitor
+from station.messaging.sockets import PeerTimeoutError, RequestClient, StatusMonitor
 
 DRIVER_COMMANDS = {
     "driver-pantilt": ("driver", "pantilt", "--name", "pantilt"),
@@ -67,7 +67,7 @@ def _process_name(command: tuple[str, ...]) -> str:
         return f"driver-{command[command.index('--name') + 1]}"
     if command[0] == "worker":
         return command[command.index("--name") + 1]
-    return command[0]
+    return "supervisor" if command[0] == "up" else command[0]
 
 
 def wait_until(predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
@@ -120,6 +120,31 @@ def start_processes(home: StationHome, config_path: Path | None,
         stop_all(processes)
         raise
     return processes
+
+
+def start_station(home: StationHome, config_path: Path | None, timeout_s: float = 120.0
+                  ) -> subprocess.Popen:
+    """`station up` as a child process (its stderr in HOME/logs/supervisor.log), returned once the
+    supervisor reports every process running; RuntimeError with its last line if it exits."""
+    process = station_process(home, config_path, "up")
+    supervisor = RequestClient(zmq.Context.instance(), home.endpoint("supervisor", "control"),
+                               "launcher", timeout_s=0.5, retries=0)
+
+    def running() -> bool:
+        _check_alive({"station up": process})
+        try:
+            status = supervisor.call("status")[0].result
+        except PeerTimeoutError:
+            return False
+        return all(p["state"] == "running" for p in status["processes"].values())
+    try:
+        wait_until(running, timeout_s, "the station to run")
+    except BaseException:
+        stop_all({"station up": process})
+        raise
+    finally:
+        supervisor.close()
+    return process
 
 
 def launch_rig(home: StationHome, config_path: Path, config: StationConfig,

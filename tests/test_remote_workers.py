@@ -31,7 +31,7 @@ from station.messaging.sockets import (
     StatusMonitor,
     StatusPublisher,
 )
-from station.process_launcher import run_station, wait_until
+from station.process_launcher import run_station, start_station
 
 
 def test_a_folder_survives_the_round_trip(tmp_path: Path) -> None:
@@ -174,20 +174,11 @@ def test_a_worker_on_another_machine_processes_a_scan_end_to_end(tmp_path: Path)
         f'curve_secret_file = "{keys["worker_secret"]}"\n'
         f'curve_server_public_file = "{keys["station_public"]}"\n'))
     station_home, worker_home = tmp_path / "station", tmp_path / "lab"
-    up = subprocess.Popen([sys.executable, "-m", "station.cli", "--home", str(station_home),
-                           "up", "--config", str(station_config)],
-                          stderr=subprocess.PIPE, text=True)
+    up = start_station(StationHome(station_home), station_config, 90)
     worker = subprocess.Popen([sys.executable, "-m", "station.cli", "--home", str(worker_home),
                                "worker", "--name", "lab-1", "--config", str(worker_config)],
                               stderr=subprocess.PIPE, text=True)
     try:
-        def ready() -> bool:
-            assert up.poll() is None, up.stderr.read()
-            status = run_station(station_home, "status", "--json", timeout=30)
-            processes = json.loads(status.stdout)["processes"] if status.returncode == 0 else {}
-            return len(processes) == 7 and all(p["state"] == "running"
-                                               for p in processes.values())
-        wait_until(ready, 90, "the station to be running")
         stranger = RequestClient(zmq.Context.instance(), f"tcp://127.0.0.2:{port}", "stranger",
                                  timeout_s=0.5, retries=0,
                                  curve=CurveKeys(keys["stranger"],

@@ -12,8 +12,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import subprocess
-import sys
 from pathlib import Path
 
 import bagit
@@ -23,8 +21,9 @@ import tifffile
 from bench.scene_bundles import BenchBundle, restored_checker_accuracy
 from sim.bundle import write_bundle
 from sim.rig_config import simulated_rig_toml
+from station.home import StationHome
 from station.job_queue import JobQueue
-from station.process_launcher import run_station, wait_until
+from station.process_launcher import run_station, start_station, wait_until
 
 SCENE = "checker-folds"
 CONFIG = simulated_rig_toml(SCENE, stripes=200, time_scale=2.0, still_latency_s=0.2,
@@ -42,15 +41,7 @@ def running(tmp_path_factory: pytest.TempPathFactory):
     home = root / "home"
     config = root / "station.toml"
     config.write_text(CONFIG)
-    up = subprocess.Popen([sys.executable, "-m", "station.cli", "--home", str(home), "up",
-                           "--config", str(config)], stderr=subprocess.PIPE, text=True)
-
-    def ready() -> bool:
-        assert up.poll() is None, up.stderr.read()
-        processes = status(home).get("processes", {})
-        return len(processes) == 8 and all(p["state"] == "running"
-                                           for p in processes.values())
-    wait_until(ready, 90, "the station to be running")
+    up = start_station(StationHome(home), config, 90)
     truth_bundle = write_bundle(SCENE, root / "truth", still_size=(768, 512))
     yield home, up, BenchBundle(truth_bundle, json.loads(
         (truth_bundle / "ground_truth" / "truth.json").read_text()))

@@ -7,15 +7,15 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 
 from sim.rig_config import simulated_rig_toml
+from station.home import StationHome
 from station.job_queue import JobQueue
-from station.process_launcher import run_station, wait_until
+from station.process_launcher import run_station, start_station, wait_until
 
 CONFIG = simulated_rig_toml("checker-curl", stripes=120, time_scale=2.0, still_latency_s=0.2,
                             top_level="workers = 1\njob_lease_s = 3.0")
@@ -24,16 +24,7 @@ LONG_SWEEP = simulated_rig_toml("checker-curl", stripes=600, still_latency_s=0.2
 
 
 def up(home: Path, config: Path) -> subprocess.Popen:
-    process = subprocess.Popen([sys.executable, "-m", "station.cli", "--home", str(home), "up",
-                                "--config", str(config)], stderr=subprocess.DEVNULL)
-
-    def running() -> bool:
-        assert process.poll() is None
-        result = run_station(home, "status", "--json")
-        return result.returncode == 0 and all(
-            p["state"] == "running" for p in json.loads(result.stdout)["processes"].values())
-    wait_until(running, 90, "the station to run")
-    return process
+    return start_station(StationHome(home), config, 90)
 
 
 def pids(home: Path) -> dict[str, int]:
