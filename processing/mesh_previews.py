@@ -14,16 +14,21 @@ LINE_SHIFT = 4  # subpixel bits for cv2 line drawing
 PREVIEW_PX = 2048  # longest side of a preview
 
 
+def over_white(rgba: np.ndarray, white: float) -> np.ndarray:
+    """The RGB (float32) of an RGBA image whose channels run from 0 to ``white``, composited
+    over white: transparent pixels white."""
+    alpha = rgba[..., 3:4].astype(np.float32) / np.float32(white)
+    return rgba[..., :3] * alpha + np.float32(white) * (1.0 - alpha)
+
+
 def mesh_overlay(image: np.ndarray, faces: np.ndarray, pixels: np.ndarray) -> np.ndarray:
     """``image`` (H, W, 3 or 4) float in [0, 1], reduced to at most PREVIEW_PX, as RGB with
     the edges of ``faces`` (m, 3) drawn at vertex ``pixels`` (n, 2) of the full image."""
     scale = min(1.0, PREVIEW_PX / max(image.shape[:2]))
     reduced = cv2.resize(image.astype(np.float32), None, fx=scale, fy=scale,
                          interpolation=cv2.INTER_AREA) if scale < 1 else image.astype(np.float32)
-    rgb = np.clip(reduced[..., :3], 0.0, 1.0)
-    if image.shape[-1] == 4:  # off-page pixels white
-        alpha = np.clip(reduced[..., 3:4], 0.0, 1.0)
-        rgb = rgb * alpha + (1.0 - alpha)
+    clipped = np.clip(reduced, 0.0, 1.0)
+    rgb = over_white(clipped, 1.0) if image.shape[-1] == 4 else clipped[..., :3]  # off-page white
     canvas = np.ascontiguousarray(rgb)
     fixed = np.round(np.asarray(pixels, dtype=np.float64)[faces] * scale * (1 << LINE_SHIFT))
     polylines = [tri.astype(np.int32).reshape(-1, 1, 2) for tri in fixed]

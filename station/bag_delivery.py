@@ -25,6 +25,7 @@ import bagit
 import cv2
 import numpy as np
 
+from processing.mesh_previews import over_white
 from station import __version__
 from station.config import StationConfig
 from station.home import StationHome
@@ -64,8 +65,7 @@ def on_white(image: np.ndarray) -> np.ndarray:
         return cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
     if image.shape[2] == 3:
         return image
-    alpha = image[..., 3:4].astype(np.float32) / 255.0
-    return np.round(image[..., :3] * alpha + 255.0 * (1.0 - alpha)).astype(np.uint8)
+    return np.round(over_white(image, 255.0)).astype(np.uint8)
 
 
 def before_after(before: Path, after: Path, target: Path, gap_px: int = 16) -> None:
