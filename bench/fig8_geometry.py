@@ -16,7 +16,7 @@ from bench.scene_bundles import BenchBundle, make_bundle, restored_checker_accur
 from processing.pipeline import DEFAULT_MESH_SPACING_PX, RestoreOptions
 from sim.evaluation import MM_PER_INCH
 from sim.scenes import FIG8_SCENES
-from station.process_command import run_process
+from station.restoration.restore_bundle import run_process
 
 TITLE = "Geometric correction (paper Fig. 8): corner error after projective alignment"
 SPACING_SWEEP = (8.0, 16.0, 24.0, 32.0)

@@ -17,7 +17,7 @@ from processing.pipeline import RestoreOptions
 from processing.shading import ShadingOptions
 from sim.evaluation import gain_fitted, psnr
 from sim.scenes import FIG9_SCENES, SHARP_FOLD_SCENES, SMOOTH_SHADING_SCENES
-from station.process_command import run_process
+from station.restoration.restore_bundle import run_process
 
 TITLE = "Shading correction (paper Fig. 9): PSNR against the unshaded control, dB"
 VARIANTS = {

@@ -10,7 +10,7 @@ import numpy as np
 
 from bench.scene_bundles import make_bundle, read_rgb
 from processing.pipeline import RestoreOptions
-from station.process_command import run_process
+from station.restoration.restore_bundle import run_process
 
 SCENE = "map-folds"
 DOCS = Path(__file__).resolve().parent.parent / "docs"

@@ -25,12 +25,11 @@ from pathlib import Path
 
 import zmq
 
-from sim.rig_config import simulated_rig_toml
-from station.config import DEFAULT_SCENE
-from station.home import StationHome
-from station.job_queue import JobQueue
-from station.messaging.sockets import RequestClient, StatusMonitor
-from station.process_launcher import run_station, start_station
+from station.daemon.job_queue import JobQueue
+from station.daemon.launcher import run_station, start_station
+from station.runtime.config import DEFAULT_SCENE, simulated_rig_toml
+from station.runtime.home import StationHome
+from station.runtime.sockets import RequestClient, StatusMonitor
 
 TITLE = "Station on the simulated rig: start-up, sweep end to bag, stop"
 FULL_STILL = (3072, 2048)  # the still camera's own resolution

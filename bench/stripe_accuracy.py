@@ -34,8 +34,8 @@ from sim.render import locate_pixels
 from sim.scenes import make_scene
 from sim.sheets import Sheet
 from sim.sweep import write_sweep
-from station.reconstruct_command import reconstruct_sweep
-from station.sweep_recording import load_sweep
+from station.formats.sweep_recording import load_sweep
+from station.sweep.reconstruct import reconstruct_sweep
 
 TITLE = "Stripe detection and triangulation: peak fits, sweep accuracy, speed"
 SCENES = ("checker-curl", "checker-folds", "checker-bumpy")

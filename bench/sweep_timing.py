@@ -29,11 +29,10 @@ from scipy.spatial import cKDTree
 
 from bench.stripe_accuracy import surface_distance, visible_page_samples
 from sim.rig_cameras import video_cameras
-from sim.rig_config import simulated_rig_toml
 from sim.scenes import make_scene
-from station.config import load_config
-from station.home import StationHome
-from station.process_launcher import launch_rig, stop_all
+from station.daemon.launcher import launch_rig, stop_all
+from station.runtime.config import load_config, simulated_rig_toml
+from station.runtime.home import StationHome
 
 TITLE = "Scan on the simulated rig: sweep time, accuracy, orchestrator load"
 SCENES = ("checker-folds", "checker-curl")

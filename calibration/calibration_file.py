@@ -1,4 +1,4 @@
-"""Reading and writing ``calibration.json`` (``scanstation-calibration/1``, interfaces.md)."""
+"""Reading and writing ``calibration.json`` (``scanstation-calibration/1``, docs/formats.md)."""
 
 from __future__ import annotations
 

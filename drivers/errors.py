@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from processing.errors import StationError
 
-class DeviceError(OSError):
+
+class DeviceError(StationError, OSError):
     """A missing, unopenable or silent device, reported as a single line ``PATH: PROBLEM``."""
 
     def __init__(self, path: object, problem: str) -> None:

@@ -14,7 +14,7 @@ import time
 from typing import Any
 
 from drivers.pantilt import PanTiltUnit
-from station.messaging.sockets import Handler
+from station.runtime.sockets import Handler
 
 log = logging.getLogger(__name__)
 

@@ -15,13 +15,15 @@ import math
 import re
 from dataclasses import dataclass
 
+from processing.errors import StationError
+
 DELIMITERS = (" ", "\r")
 ARCSEC_PER_DEGREE = 3600.0
 _COMMAND = re.compile(r"[A-Za-z]+")
 _NUMBER = re.compile(r"(?<![\w.^])[-+]?\d+(?:\.\d+)?(?!\w|\.\d)")
 
 
-class PtuError(RuntimeError):
+class PtuError(StationError, RuntimeError):
     """The unit answered ``! <message>`` to ``command`` (or answered something unusable)."""
 
     def __init__(self, command: str, message: str) -> None:

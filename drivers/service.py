@@ -16,10 +16,9 @@ from typing import Any, Protocol
 
 import zmq
 
-from station import sd_notify
-from station.home import StationHome
-from station.messaging.sockets import ControlServer, Handler, StatusPublisher
-from station.stop_signals import on_stop_signals, restore_handlers
+from station.runtime.home import StationHome
+from station.runtime.lifecycle import running
+from station.runtime.sockets import ControlServer, Handler, StatusPublisher
 
 log = logging.getLogger(__name__)
 STALL_S = 5.0
@@ -72,28 +71,18 @@ class DriverService:
 
     def run(self, install_signals: bool = True) -> None:
         """Serve until stopped; closes the device on every exit path."""
-        previous = on_stop_signals(self.stop) if install_signals else {}
-        self.publisher.state = "running"
-        self.publisher.start_heartbeats(lambda: time.monotonic() - self._last_turn < STALL_S)
-        sd_notify.ready()
-        watchdog = sd_notify.Watchdog()
         try:
-            while not self._stopping:
-                watchdog.ping()
-                self._last_turn = time.monotonic()
-                self.publisher.detail = self.device.detail()
-                if not self.server.serve_one(self.device.idle_timeout()):
-                    self.device.idle()
-        except Exception:
-            self.publisher.state = "failed"
-            raise
+            with running(self.publisher, self.stop, install_signals=install_signals,
+                         alive=lambda: time.monotonic() - self._last_turn < STALL_S
+                         ) as watchdog:
+                try:
+                    while not self._stopping:
+                        watchdog.ping()
+                        self._last_turn = time.monotonic()
+                        self.publisher.detail = self.device.detail()
+                        if not self.server.serve_one(self.device.idle_timeout()):
+                            self.device.idle()
+                finally:
+                    self.device.close()
         finally:
-            try:
-                self.device.close()
-            finally:
-                if self.publisher.state != "failed":
-                    self.publisher.state = "stopped"
-                self.publisher.heartbeat()
-                self.server.close()
-                self.publisher.close()
-                restore_handlers(previous)
+            self.server.close()

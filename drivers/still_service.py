@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 from drivers.still_camera import StillCamera
-from station.messaging.sockets import Handler
+from station.runtime.sockets import Handler
 
 
 class StillDevice:

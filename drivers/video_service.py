@@ -16,8 +16,8 @@ from typing import Any
 import zmq
 
 from drivers.video import DropCounter, FrameSource
-from station.messaging.messages import FrameHeader, Sequencer
-from station.messaging.sockets import Handler, close_socket, open_socket, push_frame
+from station.runtime.messages import FrameHeader, Sequencer
+from station.runtime.sockets import Handler, close_socket, open_socket, push_frame
 
 log = logging.getLogger(__name__)
 SEND_TIMEOUT_MS = 1000

@@ -1,4 +1,4 @@
-"""Pinhole camera with OpenCV distortion, in the station's world frame (interfaces.md).
+"""Pinhole camera with OpenCV distortion, in the station's world frame (docs/formats.md).
 
 A world point X maps to camera coordinates ``R @ X + t`` and then to pixels through ``K`` and
 OpenCV-ordered distortion coefficients ``dist``.

@@ -1,4 +1,4 @@
-"""PLY output of point clouds (the scan bundle's ``cloud.ply``, interfaces.md)."""
+"""PLY output of point clouds (the scan bundle's ``cloud.ply``, docs/formats.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Writing a simulated scan bundle (interfaces.md, "Scan bundle") with its ground truth.
+"""Writing a simulated scan bundle (docs/formats.md, "Scan bundle") with its ground truth.
 
 The bundle holds the contract files (scan.json, calibration.json, still.png, cloud.ply) and a
 ``ground_truth/`` folder beside them: control.png (the still without shading), mask.png (pixels
@@ -13,8 +13,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import cv2
@@ -27,7 +25,8 @@ from sim.flat_page import FlatPage, render_flat_page
 from sim.render import render_still
 from sim.scene import Scene
 from sim.scenes import make_scene
-from station.bundle_writer import scan_document
+from station.formats.scan_bundle_writer import scan_document
+from station.runtime.atomic_files import StagedFolder
 
 TRUTH_FORMAT = "scanstation-sim-truth/1"
 
@@ -109,7 +108,6 @@ def write_bundle(
     outdir = Path(outdir)
     if outdir.exists() and not overwrite:
         raise FileExistsError(f"{outdir}: already exists")
-    outdir.parent.mkdir(parents=True, exist_ok=True)
 
     still = render_still(scene, supersample=supersample)
     flat = render_flat_page(scene.content, flat_dpi)
@@ -120,10 +118,7 @@ def write_bundle(
                          outlier_fraction=outlier_fraction, outlier_range=outlier_range,
                          seed=seed)
 
-    staging = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.", suffix=".partial",
-                                    dir=outdir.parent))
-    try:
-        os.chmod(staging, 0o755)
+    with StagedFolder(outdir, replace=overwrite) as staging:
         scan = scan_document(f"sim-{scene.name}-{seed}",
                              title or f"Simulated scene {scene.name}", source="sim")
         (staging / "scan.json").write_text(json.dumps(scan, indent=2) + "\n")
@@ -138,15 +133,4 @@ def write_bundle(
         _write_png(truth_dir / "flat.png", flat.image)
         truth = _truth(scene, flat, cloud, cloud_options, supersample, sixteen_bit)
         (truth_dir / "truth.json").write_text(json.dumps(truth, indent=2) + "\n")
-        if outdir.exists():
-            retired = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.", suffix=".old",
-                                            dir=outdir.parent))
-            os.rename(outdir, retired / outdir.name)
-            os.rename(staging, outdir)
-            shutil.rmtree(retired)
-        else:
-            os.rename(staging, outdir)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
     return outdir

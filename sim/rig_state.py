@@ -15,7 +15,6 @@ from __future__ import annotations
 import mmap
 import os
 import struct
-import tempfile
 import threading
 import time
 from collections.abc import Callable
@@ -24,6 +23,7 @@ from pathlib import Path
 
 from drivers.errors import DeviceError
 from sim.ptu_emulator import PtuState
+from station.runtime.atomic_files import write_file_atomically
 
 MAGIC = b"RIGSTATE"
 VERSION = 1
@@ -89,17 +89,8 @@ class RigStateWriter:
 
     def _create(self) -> mmap.mmap:
         """Write the header and first sample to a temporary file, rename it into place, map it."""
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, temporary = tempfile.mkstemp(prefix=f".{self.path.name}.", dir=self.path.parent)
-        try:
-            with os.fdopen(fd, "wb") as f:
-                os.fchmod(f.fileno(), 0o644)
-                f.write(HEADER.pack(MAGIC, VERSION) + SEQUENCE.pack(self._sequence)
-                        + _pack(self._last))
-            os.replace(temporary, self.path)
-        except BaseException:
-            os.unlink(temporary)
-            raise
+        write_file_atomically(self.path, HEADER.pack(MAGIC, VERSION)
+                              + SEQUENCE.pack(self._sequence) + _pack(self._last))
         with open(self.path, "r+b") as f:
             return mmap.mmap(f.fileno(), FILE_SIZE)
 

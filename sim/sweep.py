@@ -1,4 +1,4 @@
-"""Writing a simulated sweep recording (interfaces.md, "Sweep recording") with ground truth.
+"""Writing a simulated sweep recording (docs/formats.md, "Sweep recording") with ground truth.
 
 Frames 0..b-1 of the recording are laser-off backgrounds (the reconstruction averages them); the
 next n frames each show one stripe, the laser tilted in equal steps so that the stripes cover
@@ -14,8 +14,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import cv2
@@ -26,7 +24,8 @@ from sim.laser import DEFAULT_RIG, LaserRig, laser_light, laser_plane, sensor_fr
 from sim.rig_cameras import video_cameras
 from sim.scene import Scene
 from sim.scenes import make_scene
-from station.sweep_recording import SWEEP_FORMAT
+from station.formats.sweep_recording import SWEEP_FORMAT
+from station.runtime.atomic_files import StagedFolder
 
 SWEEP_TRUTH_FORMAT = "scanstation-sim-sweep-truth/1"
 
@@ -57,17 +56,13 @@ def write_sweep(scene: Scene | str, outdir: str | os.PathLike[str], *, stripes: 
     outdir = Path(outdir)
     if outdir.exists() and not overwrite:
         raise FileExistsError(f"{outdir}: already exists")
-    outdir.parent.mkdir(parents=True, exist_ok=True)
     cameras = video_cameras()
     views = [stripe_view(scene, camera, rig) for camera in cameras]
     low, high = tilt_range(views[0].xyz, rig.origin, pan_deg)
     tilts = np.linspace(low, high, stripes)
     rng = np.random.default_rng(seed)
 
-    staging = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.", suffix=".partial",
-                                    dir=outdir.parent))
-    try:
-        os.chmod(staging, 0o755)
+    with StagedFolder(outdir, replace=overwrite) as staging:
         for side in ("left", "right"):
             (staging / side).mkdir()
         frames: list[dict[str, object]] = []
@@ -95,12 +90,6 @@ def write_sweep(scene: Scene | str, outdir: str | os.PathLike[str], *, stripes: 
         truth = {"format": SWEEP_TRUTH_FORMAT, "scene": scene.name,
                  "rig": dataclasses.asdict(rig), "seed": seed, "planes": planes}
         (staging / "ground_truth" / "truth.json").write_text(json.dumps(truth, indent=1) + "\n")
-        if outdir.exists():
-            shutil.rmtree(outdir)
-        os.rename(staging, outdir)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
     return outdir
 
 

@@ -15,7 +15,7 @@ from sim.bundle import write_bundle
 from sim.scenes import make_scene
 from sim.sweep import write_sweep
 from station.cli import main
-from station.scan_bundle import read_rgb_image
+from station.formats.scan_bundle import read_rgb_image
 
 SMALL = (768, 512)
 STRIPES = 200  # 1.4 mm apart on the page

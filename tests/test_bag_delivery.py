@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import tifffile
 
-from station.bag_delivery import STAGING, deliver
+from station.formats.bag import STAGING, deliver
 
 SCAN = {"scan_id": "20261214T120000-abcd1234", "title": "Folded map", "operator": "A. Archivist",
         "notes": "corner torn", "created": "2026-12-14T12:00:00Z"}
@@ -69,7 +69,7 @@ def test_a_failed_delivery_leaves_nothing_in_the_watch_folder(outputs, tmp_path:
     assert [p.name for p in watch.iterdir()] == [STAGING]
     assert list((watch / STAGING).iterdir()) == []
     # A stale staging copy from a worker that died is cleared on the next attempt.
-    (watch / STAGING / f"{SCAN['scan_id']}.99999").mkdir()
+    (watch / STAGING / f".{SCAN['scan_id']}.99999.partial").mkdir()
     tifffile.imwrite(restored / "restored.tif", np.zeros((4, 4, 4), np.uint8))
     deliver(SCAN, bundle, restored, watch)
     assert list((watch / STAGING).iterdir()) == []
@@ -90,7 +90,7 @@ def test_the_mesh_and_previews_of_a_real_restoration_are_in_the_bag(tmp_path: Pa
 
     from processing.pipeline import RestoreOptions
     from sim.bundle import write_bundle
-    from station.process_command import run_process
+    from station.restoration.restore_bundle import run_process
 
     bundle = write_bundle("checker-curl", tmp_path / "bundle", still_size=(384, 256))
     run_process(bundle, tmp_path / "restored", RestoreOptions(), save_intermediates=True)

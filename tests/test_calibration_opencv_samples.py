@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from calibration.calibration_file import load_calibration
-from station.calibrate_command import run_calibrate
-from station.command_parsers import add_calibrate_parser
+from station.calibrate.board_images import run_calibrate
+from station.cli.parsers import add_calibrate_parser
 
 SAMPLES = Path("/usr/share/doc/opencv-doc/examples/data")
 

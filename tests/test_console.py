@@ -6,9 +6,9 @@ import io
 from pathlib import Path
 
 from processing.errors import InputError
-from station.console import Console, status_line
-from station.daemon_commands import ProgressLine
-from station.home import StationHome
+from station.console.progress_line import ProgressLine
+from station.console.shell import Console, status_line
+from station.runtime.home import StationHome
 
 STATUS = {"processes": {"supervisor": {"state": "running"}, "worker-1": {"state": "failed"}},
           "laser": "off", "queue": {"queued": 2, "running": 1, "done": 5, "failed": 0}}
@@ -61,7 +61,7 @@ def test_the_progress_line_draws_the_sweep_then_processing() -> None:
 
 
 def test_processing_stages_advance_in_order_to_the_whole_job() -> None:
-    from station.worker import STAGE_SECONDS, stage_fraction
+    from station.daemon.worker import STAGE_SECONDS, stage_fraction
 
     fractions = [stage_fraction(stage) for stage in STAGE_SECONDS]
     assert fractions[0] == 0.0 and fractions == sorted(fractions) and fractions[-1] < 1.0

@@ -16,11 +16,11 @@ import bagit
 import pytest
 
 from sim.bundle import write_bundle
-from station.config import simulated_config
-from station.home import StationHome
-from station.job_queue import JobQueue
-from station.supervisor import Supervisor
-from station.worker import Worker
+from station.daemon.job_queue import JobQueue
+from station.daemon.supervisor import Supervisor
+from station.daemon.worker import Worker
+from station.runtime.config import simulated_config
+from station.runtime.home import StationHome
 
 
 @pytest.fixture
@@ -106,7 +106,7 @@ def test_a_full_disk_leaves_nothing_partial_and_retry_delivers_once(station, mon
         if Path(target).name == "raw":  # ... then the disk was full
             raise OSError(errno.ENOSPC, "No space left on device", str(target / "cloud.ply"))
         return Path(target)
-    monkeypatch.setattr("station.bag_delivery.shutil.copytree", fill_the_disk)
+    monkeypatch.setattr("station.formats.bag.shutil.copytree", fill_the_disk)
     assert work_until_settled(worker, queue, scan_id) == "failed"
     assert "No space left on device" in queue.get(scan_id).reason
     assert bags(watch) == [] and list((watch / ".staging").iterdir()) == []

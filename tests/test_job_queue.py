@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from station.job_queue import JobQueue
+from station.daemon.job_queue import JobQueue
 
 
 @pytest.fixture

@@ -13,8 +13,8 @@ import pytest
 import zmq
 import zmq.auth
 
-from station.messaging.messages import FrameHeader, GapDetector, frame_array
-from station.messaging.sockets import (
+from station.runtime.messages import FrameHeader, GapDetector, frame_array
+from station.runtime.sockets import (
     ControlServer,
     CurveKeys,
     EndpointError,

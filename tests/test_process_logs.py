@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from station import process_launcher
-from station.home import StationHome
+from station.daemon import launcher as process_launcher
+from station.runtime.home import StationHome
 
 
 def test_a_log_past_its_limit_is_rotated_when_the_process_starts(tmp_path: Path,

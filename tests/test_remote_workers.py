@@ -18,20 +18,19 @@ import zmq
 import zmq.auth
 
 from processing.errors import InputError
-from sim.rig_config import simulated_rig_toml
-from station.config import load_config, simulated_config
-from station.dispatcher import Dispatcher
-from station.folder_transfer import pack_folder, unpack_folder
-from station.home import StationHome
-from station.job_queue import JobQueue
-from station.messaging.sockets import (
+from station.daemon.dispatcher import Dispatcher
+from station.daemon.job_queue import JobQueue
+from station.daemon.launcher import run_station, start_station
+from station.formats.folder_transfer import pack_folder, unpack_folder
+from station.runtime.config import load_config, simulated_config, simulated_rig_toml
+from station.runtime.home import StationHome
+from station.runtime.sockets import (
     CurveKeys,
     PeerTimeoutError,
     RequestClient,
     StatusMonitor,
     StatusPublisher,
 )
-from station.process_launcher import run_station, start_station
 
 
 def test_a_folder_survives_the_round_trip(tmp_path: Path) -> None:
@@ -224,7 +223,7 @@ def test_station_keys_writes_a_pair_once_with_a_private_secret(tmp_path: Path) -
 
 
 def test_a_dispatcher_that_does_not_answer_is_logged_once(tmp_path: Path, caplog) -> None:
-    from station.worker import Worker
+    from station.daemon.worker import Worker
 
     worker = Worker("worker-1", StationHome(tmp_path / "home"), simulated_config())
     try:

@@ -10,9 +10,9 @@ import pytest
 from processing.errors import InputError
 from processing.pipeline import RestoreOptions
 from sim.bundle import write_bundle
-from station.bag_delivery import deliver
-from station.process_command import run_process
-from station.reprocess_command import reprocess
+from station.formats.bag import deliver
+from station.restoration.reprocess import reprocess
+from station.restoration.restore_bundle import run_process
 
 
 @pytest.fixture(scope="module")

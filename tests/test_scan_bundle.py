@@ -10,7 +10,7 @@ from calibration.calibration_file import calibration_document
 from processing.camera import camera_from_arrays
 from processing.errors import InputError
 from processing.ply_writer import write_ply_points
-from station.scan_bundle import load_bundle
+from station.formats.scan_bundle import load_bundle
 
 
 @pytest.fixture

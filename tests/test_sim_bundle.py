@@ -15,7 +15,7 @@ import sim.bundle
 from sim.bundle import write_bundle
 from sim.render import render_still
 from sim.scenes import make_scene
-from station.scan_bundle import load_bundle
+from station.formats.scan_bundle import load_bundle
 
 SMALL = (384, 256)
 FAST = {"still_size": SMALL, "flat_dpi": 50.0, "spacing": 2.0}

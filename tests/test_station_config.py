@@ -9,7 +9,7 @@ import pytest
 
 from processing.errors import InputError
 from station.cli import main
-from station.config import load_config, simulated_config
+from station.runtime.config import load_config, simulated_config
 
 REAL = """
 calibration = "calibration.json"

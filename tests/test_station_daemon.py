@@ -20,10 +20,10 @@ import tifffile
 
 from bench.scene_bundles import BenchBundle, restored_checker_accuracy
 from sim.bundle import write_bundle
-from sim.rig_config import simulated_rig_toml
-from station.home import StationHome
-from station.job_queue import JobQueue
-from station.process_launcher import run_station, start_station, wait_until
+from station.daemon.job_queue import JobQueue
+from station.daemon.launcher import run_station, start_station, wait_until
+from station.runtime.config import simulated_rig_toml
+from station.runtime.home import StationHome
 
 SCENE = "checker-folds"
 CONFIG = simulated_rig_toml(SCENE, stripes=200, time_scale=2.0, still_latency_s=0.2,

@@ -12,10 +12,10 @@ from pathlib import Path
 
 import pytest
 
-from sim.rig_config import simulated_rig_toml
-from station.home import StationHome
-from station.job_queue import JobQueue
-from station.process_launcher import run_station, start_station, wait_until
+from station.daemon.job_queue import JobQueue
+from station.daemon.launcher import run_station, start_station, wait_until
+from station.runtime.config import simulated_rig_toml
+from station.runtime.home import StationHome
 
 CONFIG = simulated_rig_toml("checker-curl", stripes=120, time_scale=2.0, still_latency_s=0.2,
                             top_level="workers = 1\njob_lease_s = 3.0")

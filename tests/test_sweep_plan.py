@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from station.config import SweepConfig
-from station.sweep_plan import (
+from station.runtime.config import SweepConfig
+from station.sweep.plan import (
     CaptureStill,
     GrabBackground,
     GrabStripe,

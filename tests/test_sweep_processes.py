@@ -22,12 +22,11 @@ import trimesh
 
 from bench.stripe_accuracy import surface_distance
 from sim.rig_cameras import video_cameras
-from sim.rig_config import simulated_rig_toml
 from sim.rig_state import RigStateReader
 from sim.scenes import make_scene
-from station.config import load_config
-from station.home import StationHome
-from station.process_launcher import launch_rig, run_station, stop_all, wait_until
+from station.daemon.launcher import launch_rig, run_station, stop_all, wait_until
+from station.runtime.config import load_config, simulated_rig_toml
+from station.runtime.home import StationHome
 
 SCENE = "checker-curl"
 CONFIG = simulated_rig_toml(SCENE, stripes=45, still_size=(384, 256), backgrounds=2,

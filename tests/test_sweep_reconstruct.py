@@ -19,9 +19,9 @@ from sim.render import locate_pixels
 from sim.rig_cameras import video_cameras
 from sim.scenes import make_scene
 from sim.sweep import write_sweep
-from station.command_parsers import add_reconstruct_parser
-from station.reconstruct_command import run_reconstruct
-from station.sweep_recording import SweepFrame, load_sweep
+from station.cli.parsers import add_reconstruct_parser
+from station.cli.reconstruct import reconstruct as reconstruct_command
+from station.formats.sweep_recording import SweepFrame, load_sweep
 
 STRIPES = 8
 
@@ -35,7 +35,7 @@ def sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def reconstruct(sweep: Path, output: Path, *extra: str) -> dict[str, object]:
     parser = argparse.ArgumentParser()
     add_reconstruct_parser(parser.add_subparsers(dest="command"))
-    return run_reconstruct(parser.parse_args(["reconstruct", str(sweep), "-o", str(output),
+    return reconstruct_command(parser.parse_args(["reconstruct", str(sweep), "-o", str(output),
                                               *extra]))
 
 

@@ -12,10 +12,10 @@ import pytest
 import zmq
 
 from sim.rig_cameras import video_cameras
-from station.errors import SweepError
-from station.messaging.messages import FrameHeader
-from station.messaging.sockets import RemoteError, push_frame
-from station.sweep_plan import (
+from station.runtime.messages import FrameHeader
+from station.runtime.sockets import RemoteError, push_frame
+from station.sweep.errors import SweepError
+from station.sweep.plan import (
     CaptureStill,
     Checkpoint,
     GrabBackground,
@@ -26,7 +26,7 @@ from station.sweep_plan import (
     Speed,
     StreamStripes,
 )
-from station.sweep_run import RigClients, SweepRun, missed_slot_tilts
+from station.sweep.run import RigClients, SweepRun, missed_slot_tilts
 
 
 class FakeDriver:

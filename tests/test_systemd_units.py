@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from station import sd_notify
-from station.command_parsers import build_parser
+from station.cli.parsers import build_parser
+from station.runtime import sd_notify
 
 UNITS = Path(__file__).resolve().parents[1] / "systemd"
 INSTANCES = ["station.target", "station-queue.service", "station-orchestrator.service",

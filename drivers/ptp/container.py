@@ -14,12 +14,14 @@ import struct
 from dataclasses import dataclass
 from enum import IntEnum
 
+from processing.errors import StationError
+
 HEADER_SIZE = 12
 MAX_STRING_CHARS = 254
 _HEADER = struct.Struct("<IHHI")
 
 
-class PtpError(Exception):
+class PtpError(StationError):
     """Base of the PTP driver's errors."""
 
 

@@ -1,0 +1,163 @@
+"""The simulated rig's devices, built in one place from a station configuration's ``[sim]``.
+
+The station's device factory (station.daemon.devices) asks this module for the simulated
+counterpart of every device a configuration marks as simulated, and gets objects behind the
+same interfaces as the real backends: a frame source for a video camera (sim.video_source),
+a PTP transport for the still camera (sim.ptp_camera), and for the pan/tilt unit a real
+serial port, the pseudo-terminal of the PTU emulator (sim.ptu_emulator), run by ``run_rig``.
+
+The simulated rig also publishes its own truths beside its devices (station.runtime.home,
+SimulatedRigFiles): its calibration.json and the tilt range that sweeps the laser across the
+page. The orchestrator reads them like any other configuration and never renders the scene.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import threading
+
+import cv2
+import numpy as np
+
+from calibration.calibration_file import calibration_document
+from drivers.ptp.transport import PtpTransport
+from drivers.ptu_protocol import ARCSEC_PER_DEGREE
+from drivers.video import FrameSource
+from processing.errors import InputError
+from station.runtime.atomic_files import write_file_atomically
+from station.runtime.config import SimConfig, StationConfig
+from station.runtime.home import RIG_FORMAT, SimulatedRigFiles
+
+RENDER_NICENESS = 10  # the simulated still is rendered at this lower priority
+RIG_WAIT_S = 30.0  # a simulated camera waits this long for the simulated unit to start
+PTU_LIMITS_DEG = ((-158.9, 158.9), (-46.6, 31.0))  # the emulated PTU-D46's pan and tilt travel
+
+
+def _sim(config: StationConfig) -> SimConfig:
+    if config.sim is None:
+        raise InputError("sim", "the configuration has no [sim] section")
+    return config.sim
+
+
+def video_source(config: StationConfig, name: str, rig: SimulatedRigFiles) -> FrameSource:
+    """The simulated video camera ``name`` (left or right): it draws the laser where the
+    running emulated unit points it."""
+    from sim.laser import DEFAULT_RIG
+    from sim.rig_cameras import video_cameras
+    from sim.rig_state import RigStateReader
+    from sim.video_source import SimulatedVideoSource
+
+    sim = _sim(config)
+    settings = config.video[name]
+    camera = video_cameras()[0 if name == "left" else 1]
+    laser = dataclasses.replace(DEFAULT_RIG, origin=sim.laser_origin_mm)
+    # The scene is loaded first, the rig's state opened after (waiting for the simulated unit if
+    # it is still starting); frames, which read it, come only later.
+    rig_state: list[RigStateReader] = []
+    source = SimulatedVideoSource(sim.scene, camera, lambda t: rig_state[0].at(t),
+                                  fps=settings.fps, time_scale=sim.time_scale, rig=laser,
+                                  seed=0 if name == "left" else 1, start_time=0.0,
+                                  name=f"simulated {name} camera")
+    rig_state.append(RigStateReader(rig.ptu_state, wait_s=RIG_WAIT_S))
+    return source
+
+
+def _still_png(sim: SimConfig) -> bytes:
+    """The simulated still camera's picture of the scene, PNG-encoded."""
+    from sim.render import render_still
+    from sim.scenes import make_scene
+
+    rgb = render_still(make_scene(sim.scene, tuple(sim.still_size))).shaded
+    bgr = cv2.cvtColor(np.clip(np.round(rgb * 255.0), 0, 255).astype(np.uint8),
+                       cv2.COLOR_RGB2BGR)
+    ok, data = cv2.imencode(".png", bgr)
+    if not ok:
+        raise OSError("could not encode the simulated still image")
+    return data.tobytes()
+
+
+def still_transport(config: StationConfig) -> PtpTransport:
+    """The host's end of a simulated PTP camera; its picture is rendered in the background at
+    a lower priority while the station starts, and waited for at the first capture."""
+    from sim.ptp_camera import SimulatedPtpCamera
+
+    sim = _sim(config)
+    rendered: list[bytes] = []
+
+    def render() -> None:  # behind the processes starting with it (Linux: per thread)
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), RENDER_NICENESS)
+        rendered.append(_still_png(sim))
+    renderer = threading.Thread(target=render, name="still render", daemon=True)
+    renderer.start()
+
+    def picture() -> bytes:
+        renderer.join()
+        if not rendered:
+            raise OSError("the simulated still image could not be rendered")
+        return rendered[0]
+    responder = SimulatedPtpCamera(picture, capture_latency_s=sim.still_latency_s,
+                                   time_scale=sim.time_scale, image_size=tuple(sim.still_size))
+    return responder.start()
+
+
+def rig_truths(config: StationConfig) -> tuple[dict[str, object], tuple[float, float]]:
+    """The simulated rig's calibration.json document and the tilt range (degrees) whose laser
+    planes cross the page at the configured pan."""
+    from sim.laser import stripe_view
+    from sim.rig_cameras import video_cameras
+    from sim.scenes import make_scene
+    from sim.sweep import tilt_range
+
+    sim = _sim(config)
+    left, right = video_cameras()
+    scene = make_scene(sim.scene, tuple(sim.still_size))
+    tilts = tilt_range(stripe_view(scene, left).xyz, sim.laser_origin_mm, config.sweep.pan_deg)
+    return calibration_document({"left": left, "right": right, "still": scene.still}), tilts
+
+
+def publish_truths(config: StationConfig, rig: SimulatedRigFiles) -> None:
+    """Write the rig's calibration.json, then rig.json, each atomically."""
+    calibration, (low, high) = rig_truths(config)
+    write_file_atomically(rig.calibration, json.dumps(calibration, indent=2) + "\n")
+    write_file_atomically(rig.truths, json.dumps(
+        {"format": RIG_FORMAT, "tilt_range_deg": [low, high]}, indent=2) + "\n")
+
+
+def run_rig(config: StationConfig, rig: SimulatedRigFiles, stop: threading.Event,
+            ready: threading.Event | None = None) -> None:
+    """Run the emulated pan/tilt unit until ``stop``: its pty linked at ``rig.ptu``, its pose
+    shared at ``rig.ptu_state`` for the simulated cameras, and the rig's truths published
+    beside them; ``ready`` is set once all are there. Truths of an earlier run are removed
+    first, so nobody reads another scene's."""
+    from sim.ptu_emulator import PtuEmulator
+    from sim.rig_state import RigStateWriter
+
+    sim = _sim(config)
+    positions_per_degree = ARCSEC_PER_DEGREE / sim.ptu_resolution_arcsec
+    (pan_low, pan_high), (tilt_low, tilt_high) = PTU_LIMITS_DEG
+    rig.folder.mkdir(parents=True, exist_ok=True)
+    for stale in (rig.truths, rig.calibration):
+        stale.unlink(missing_ok=True)
+    with PtuEmulator(time_scale=sim.time_scale, pan_resolution=sim.ptu_resolution_arcsec,
+                     tilt_resolution=sim.ptu_resolution_arcsec,
+                     pan_limits=(math.ceil(pan_low * positions_per_degree),
+                                 math.floor(pan_high * positions_per_degree)),
+                     tilt_limits=(math.ceil(tilt_low * positions_per_degree),
+                                  math.floor(tilt_high * positions_per_degree)),
+                     aux_command=config.pantilt.aux_command) as emulator:
+        temporary = rig.folder / f".{rig.ptu.name}.{os.getpid()}"
+        temporary.unlink(missing_ok=True)
+        temporary.symlink_to(emulator.port)
+        os.replace(temporary, rig.ptu)
+        try:
+            with RigStateWriter(rig.ptu_state, emulator.state):
+                publish_truths(config, rig)
+                if ready is not None:
+                    ready.set()
+                stop.wait()
+        finally:
+            for published in (rig.ptu, rig.truths, rig.calibration):
+                published.unlink(missing_ok=True)

@@ -1,0 +1,15 @@
+"""`station config check FILE`: validate a station TOML file."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from station.runtime.config import load_config
+
+
+def run(args: argparse.Namespace) -> int:
+    config = load_config(args.file)
+    print(json.dumps({"file": str(args.file), "valid": True,
+                      "simulated": config.sim is not None}))
+    return 0

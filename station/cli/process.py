@@ -1,0 +1,33 @@
+"""`station process BUNDLE -o OUTDIR`: restore one scan bundle (station.restoration)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from processing.pipeline import RestoreOptions
+from processing.shading import ShadingOptions
+from station.restoration.restore_bundle import run_process
+
+
+def restore_options(args: argparse.Namespace) -> RestoreOptions:
+    """RestoreOptions from parsed command-line flags."""
+    return RestoreOptions(
+        flatten=not args.no_flatten,
+        shading=not args.no_shading,
+        pins=args.pins,
+        isometric=not args.no_isometric,
+        dpi=args.dpi,
+        mesh_spacing_px=args.mesh_spacing,
+        shading_options=ShadingOptions(
+            edges=not args.no_illumination_edges,
+            bleed=not args.no_bleed_correction,
+            smooth=not args.no_smooth_shading,
+        ),
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    result = run_process(args.bundle, args.output, restore_options(args), args.save_intermediates)
+    print(json.dumps({"restored": str(result.restored)}))
+    return 0

@@ -1,0 +1,34 @@
+"""The process entry points that `station up` and the systemd units start: ``driver``,
+``sim-rig``, ``dispatcher``, ``orchestrator`` and ``worker``."""
+
+from __future__ import annotations
+
+import argparse
+
+from station.cli.main import station_home
+from station.runtime.config import config_or_default
+
+
+def run(args: argparse.Namespace) -> int:
+    home = station_home(args)
+    if args.command == "driver":
+        from station.daemon.driver_process import run_driver
+
+        run_driver(args.kind, args.name, args.config, home)
+    elif args.command == "sim-rig":
+        from station.daemon.driver_process import run_sim_rig
+
+        run_sim_rig(args.config, home)
+    elif args.command == "dispatcher":
+        from station.daemon.supervisor import Supervisor
+
+        Supervisor(home, config_or_default(args.config), args.config, children=False).run()
+    elif args.command == "orchestrator":
+        from station.daemon.orchestrator import Orchestrator
+
+        Orchestrator(home, config_or_default(args.config)).run()
+    else:
+        from station.daemon.worker import Worker
+
+        Worker(args.name, home, config_or_default(args.config)).run()
+    return 0

@@ -1,0 +1,145 @@
+"""The operator's side of a running station (docs/formats.md, "Running station"): start it
+(`up`), stop it (`down`), ask its status, start a scan and follow it to the end, list, retry and
+cancel scans."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import zmq
+
+from processing.errors import InputError
+from station.console.progress_line import ProgressLine
+from station.daemon.job_queue import JobQueue
+from station.daemon.supervisor import Supervisor, pid_file
+from station.runtime.config import config_or_default
+from station.runtime.home import StationHome
+from station.runtime.sockets import PeerTimeoutError, RequestClient, StatusMonitor
+
+FINAL_STATES = ("delivered", "failed", "cancelled")
+
+
+def _supervisor(home: StationHome, timeout_s: float = 3.0) -> RequestClient:
+    if not pid_file(home).exists():
+        raise InputError(home.root, "no station is running here (start one with `station up`)")
+    return RequestClient(zmq.Context.instance(), home.endpoint("supervisor", "control"),
+                         "console", timeout_s=timeout_s, retries=1)
+
+
+def run_up(config_path: Path | None, home: StationHome) -> dict[str, Any]:
+    """Run the station's supervisor in the foreground until it is stopped."""
+    if pid_file(home).exists():
+        pid = int(pid_file(home).read_text().split()[0])
+        try:
+            os.kill(pid, 0)
+            raise InputError(home.root, f"a station is already running here (pid {pid})")
+        except ProcessLookupError:
+            pid_file(home).unlink()
+    config = config_or_default(config_path)
+    if config.remote is not None:
+        raise InputError(config_path, "has [remote]: this machine only processes; start its "
+                                      "workers with `station worker --name NAME --config FILE`")
+    Supervisor(home, config, config_path).run()
+    return {"stopped": True}
+
+
+def run_down(home: StationHome) -> dict[str, Any]:
+    pid = int(pid_file(home).read_text().split()[0]) if pid_file(home).exists() else None
+    client = _supervisor(home)
+    try:
+        client.call("down")
+    finally:
+        client.close()
+    deadline = time.monotonic() + 120.0
+    while pid_file(home).exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    if pid_file(home).exists() and pid is not None:
+        os.kill(pid, signal.SIGTERM)
+    return {"stopped": True}
+
+
+def run_status(home: StationHome) -> dict[str, Any]:
+    client = _supervisor(home)
+    try:
+        return client.call("status")[0].result
+    finally:
+        client.close()
+
+
+def print_status(status: dict[str, Any]) -> None:
+    for name, process in status["processes"].items():
+        age = process["heartbeat_age_s"]
+        heard = "never heard" if age is None else f"heard {age:.1f} s ago"
+        device = process.get("detail", {}).get("device")
+        print(f"{name:<16} {process['state']:<11} pid {process['pid']:<8} {heard}"
+              + (f"  {device}" if device else ""))
+    queue = status["queue"]
+    print(f"laser {status['laser']}; queue: {queue['queued']} queued, {queue['running']} "
+          f"processing, {queue['done']} delivered, {queue['failed']} failed")
+
+
+def run_scan(home: StationHome, *, title: str, operator: str | None = None,
+             notes: str | None = None, wait: bool = False, timeout_s: float = 900.0,
+             quiet: bool = False) -> dict[str, Any]:
+    """Start a scan; with ``wait``, follow it (a progress line unless ``quiet``) until it is
+    delivered, failed or cancelled, at most ``timeout_s``."""
+    if not pid_file(home).exists():
+        raise InputError(home.root, "no station is running here (start one with `station up`)")
+    client = RequestClient(zmq.Context.instance(), home.endpoint("orchestrator", "control"),
+                           "console", timeout_s=5.0, retries=1)
+    try:
+        scan_id = client.call("scan", title=title, operator=operator,
+                              notes=notes)[0].result["scan_id"]
+    finally:
+        client.close()
+    queue = JobQueue(home.queue)
+    workers = sorted(path.stem for path in home.run.glob("worker-*.status"))
+    monitor = StatusMonitor(zmq.Context.instance(), [home.endpoint(name, "status")
+                                                     for name in ("orchestrator", "supervisor",
+                                                                  *workers)])
+    progress = ProgressLine(sys.stderr, enabled=wait and not quiet)
+    try:
+        scan = queue.get(scan_id)
+        deadline = time.monotonic() + timeout_s
+        while wait and scan.state not in FINAL_STATES:
+            if time.monotonic() > deadline:
+                raise PeerTimeoutError(f"scan {scan_id} is still {scan.state} after "
+                                       f"{timeout_s:g} s (see `station jobs`)")
+            monitor.poll(0.2)
+            events = [e.data for e in monitor.events
+                      if e.name == "progress" and e.data.get("scan_id") == scan_id]
+            monitor.events.clear()
+            progress.show(scan.state, events[-1] if events else None)
+            scan = queue.get(scan_id)
+        progress.done(scan.state)
+    finally:
+        monitor.close()
+        queue.close()
+    return {"scan_id": scan_id, "state": scan.state, "bag": scan.bag, "reason": scan.reason}
+
+
+def run_jobs(home: StationHome) -> list[dict[str, Any]]:
+    queue = JobQueue(home.queue)
+    try:
+        return [scan.as_json() for scan in queue.scans()]
+    finally:
+        queue.close()
+
+
+def run_retry_or_cancel(action: str, scan_id: str, home: StationHome) -> dict[str, Any]:
+    queue = JobQueue(home.queue)
+    try:
+        (queue.retry if action == "retry" else queue.cancel)(scan_id)
+        scan = queue.get(scan_id)
+    except KeyError:
+        raise InputError(scan_id, "no such scan (see `station jobs`)") from None
+    except ValueError as exc:
+        raise InputError(scan_id, str(exc)) from None
+    finally:
+        queue.close()
+    return {"scan_id": scan_id, "state": scan.state}

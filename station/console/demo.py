@@ -1,0 +1,49 @@
+"""`station demo` (what `make demo` runs): the whole station on the simulated rig, one scan.
+
+It starts the station (`station up` with the embedded simulated rig: a folded map) under
+OUTDIR/home, waits until every process runs, scans the map (`station scan --wait`), prints
+where the restored TIFF is in the watch folder, and stops the station again.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from pathlib import Path
+
+from processing.errors import StationError
+from station.daemon.launcher import log_path, run_station, start_station
+from station.runtime.config import simulated_rig_toml
+from station.runtime.home import StationHome
+
+STARTUP_S = 120.0
+
+
+def run_demo(outdir: Path, scene: str | None = None) -> Path:
+    """Run one scan on a fresh simulated station under ``outdir``; returns the restored TIFF."""
+    home = outdir / "home"
+    if home.exists():
+        shutil.rmtree(home)
+    home.mkdir(parents=True)
+    config = None
+    if scene is not None:
+        config = outdir / "station.toml"
+        config.write_text(simulated_rig_toml(scene, stripes=640))
+    print(f"starting the station on the simulated rig (home {home}) ...", flush=True)
+    start = time.monotonic()
+    up = start_station(StationHome(home), config, STARTUP_S)
+    try:
+        print(f"station ready in {time.monotonic() - start:.1f} s; scanning ...", flush=True)
+        scan = run_station(home, "scan", "--title", "Demo: folded map", "--operator", "demo",
+                        "--wait", "--json", timeout=1000.0)
+        result = json.loads(scan.stdout.strip().splitlines()[-1]) if scan.stdout else {}
+        if result.get("state") != "delivered":
+            raise StationError(f"the scan was not delivered: {result.get('reason') or scan.stderr}"
+                               f" (logs in {log_path(StationHome(home), 'worker-1').parent})")
+        restored = Path(result["bag"]) / "data" / "restored.tif"
+        print(f"delivered: {result['bag']}\nrestored TIFF: {restored}", flush=True)
+        return restored
+    finally:
+        run_station(home, "down")
+        up.wait(timeout=60)

@@ -1,0 +1,216 @@
+"""The durable job queue of scans: one SQLite database (WAL) under the station's home.
+
+A scan moves through ``scanning`` -> ``queued`` -> ``processing`` -> ``delivered`` (or
+``failed`` with a reason, or ``cancelled``; docs/formats.md, "Running station"). A worker takes a
+queued scan with a lease that its heartbeats renew; a scan whose lease runs out (its worker
+died) goes back to the queue, and after ``max_attempts`` it fails with the last reason, its
+bundle kept. Every change is one transaction, so a crash or power cut leaves each scan in
+exactly one state. Delivery is made exactly-once by the bag's name: a scan's bag is
+``WATCH/<scan_id>``, and a scan found already in the watch folder is marked delivered, never
+delivered again.
+"""
+
+from __future__ import annotations
+
+import sqlite3
+import time
+import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+STATES = ("scanning", "queued", "processing", "delivered", "failed", "cancelled")
+LEASE_S = 30.0
+MAX_ATTEMPTS = 3
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS scans (
+    scan_id TEXT PRIMARY KEY,
+    title TEXT NOT NULL,
+    operator TEXT,
+    notes TEXT,
+    state TEXT NOT NULL,
+    bundle TEXT,
+    bag TEXT,
+    reason TEXT,
+    attempts INTEGER NOT NULL DEFAULT 0,
+    worker TEXT,
+    lease_until REAL,
+    created REAL NOT NULL,
+    updated REAL NOT NULL
+);
+CREATE INDEX IF NOT EXISTS scans_by_state ON scans (state, created);
+"""
+
+
+@dataclass(frozen=True)
+class Scan:
+    """One row of the queue."""
+
+    scan_id: str
+    title: str
+    operator: str | None
+    notes: str | None
+    state: str
+    bundle: str | None
+    bag: str | None
+    reason: str | None
+    attempts: int
+    worker: str | None
+    lease_until: float | None
+    created: float
+    updated: float
+
+    def as_json(self) -> dict[str, object]:
+        """The `station jobs --json` entry."""
+        return {"scan_id": self.scan_id, "title": self.title, "operator": self.operator,
+                "state": self.state, "bag": self.bag, "reason": self.reason,
+                "attempts": self.attempts, "created": _iso(self.created),
+                "updated": _iso(self.updated)}
+
+
+def _iso(t: float) -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(t))
+
+
+class JobQueue:
+    """The queue at ``path`` (created if missing). Safe to open from several processes."""
+
+    def __init__(self, path: Path, lease_s: float = LEASE_S, max_attempts: int = MAX_ATTEMPTS):
+        self.path = Path(path)
+        self.lease_s = lease_s
+        self.max_attempts = max_attempts
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
+        self._db.row_factory = sqlite3.Row
+        self._db.execute("PRAGMA journal_mode=WAL")
+        self._db.execute("PRAGMA synchronous=FULL")
+        self._db.executescript(SCHEMA)
+
+    def close(self) -> None:
+        self._db.close()
+
+    @contextmanager
+    def _transaction(self) -> Iterator[sqlite3.Connection]:
+        self._db.execute("BEGIN IMMEDIATE")
+        try:
+            yield self._db
+        except BaseException:
+            self._db.execute("ROLLBACK")
+            raise
+        self._db.execute("COMMIT")
+
+    def _set(self, scan_id: str, **fields: object) -> None:
+        fields["updated"] = time.time()
+        names = ", ".join(f"{k} = ?" for k in fields)
+        self._db.execute(f"UPDATE scans SET {names} WHERE scan_id = ?", (*fields.values(), scan_id))
+
+    def new_scan(self, title: str, operator: str | None = None, notes: str | None = None) -> str:
+        """Record a scan that is being swept; returns its id."""
+        scan_id = time.strftime("%Y%m%dT%H%M%S", time.gmtime()) + "-" + uuid.uuid4().hex[:8]
+        now = time.time()
+        with self._transaction() as db:
+            db.execute("INSERT INTO scans (scan_id, title, operator, notes, state, created, "
+                       "updated) VALUES (?, ?, ?, ?, 'scanning', ?, ?)",
+                       (scan_id, title, operator, notes, now, now))
+        return scan_id
+
+    def enqueue(self, scan_id: str, bundle: Path) -> None:
+        """The sweep wrote ``bundle``: queue it for processing."""
+        with self._transaction():
+            self._set(scan_id, state="queued", bundle=str(bundle), reason=None)
+
+    def fail(self, scan_id: str, reason: str) -> None:
+        with self._transaction():
+            self._set(scan_id, state="failed", reason=reason, worker=None, lease_until=None)
+
+    def get(self, scan_id: str) -> Scan | None:
+        row = self._db.execute("SELECT * FROM scans WHERE scan_id = ?", (scan_id,)).fetchone()
+        return Scan(**dict(row)) if row else None
+
+    def scans(self) -> list[Scan]:
+        return [Scan(**dict(r)) for r in self._db.execute("SELECT * FROM scans ORDER BY created")]
+
+    def counts(self) -> dict[str, int]:
+        """`station status`'s queue summary: queued, running, done, failed."""
+        rows = dict(self._db.execute("SELECT state, COUNT(*) FROM scans GROUP BY state").fetchall())
+        return {"queued": rows.get("queued", 0), "running": rows.get("processing", 0),
+                "done": rows.get("delivered", 0), "failed": rows.get("failed", 0)}
+
+    def expire_leases(self, now: float | None = None) -> list[str]:
+        """Requeue (or fail, after max_attempts) scans whose worker stopped renewing."""
+        now = time.time() if now is None else now
+        expired = []
+        with self._transaction() as db:
+            for row in db.execute("SELECT scan_id, attempts, worker, reason FROM scans WHERE "
+                                  "state = 'processing' AND lease_until < ?", (now,)).fetchall():
+                reason = f"worker {row['worker']} stopped during processing"
+                if row["attempts"] >= self.max_attempts:
+                    self._set(row["scan_id"], state="failed", reason=row["reason"] or reason,
+                              worker=None, lease_until=None)
+                else:
+                    self._set(row["scan_id"], state="queued", reason=reason, worker=None,
+                              lease_until=None)
+                expired.append(row["scan_id"])
+        return expired
+
+    def take(self, worker: str) -> Scan | None:
+        """The oldest queued scan, now processing under ``worker``'s lease."""
+        if self._db.execute("SELECT 1 FROM scans WHERE state = 'queued' LIMIT 1").fetchone() \
+                is None:
+            return None  # idle workers ask often: no write lock when there is nothing to take
+        with self._transaction() as db:
+            row = db.execute("SELECT scan_id FROM scans WHERE state = 'queued' "
+                             "ORDER BY created LIMIT 1").fetchone()
+            if row is None:
+                return None
+            db.execute("UPDATE scans SET state = 'processing', worker = ?, lease_until = ?, "
+                       "attempts = attempts + 1, updated = ? WHERE scan_id = ?",
+                       (worker, time.time() + self.lease_s, time.time(), row["scan_id"]))
+        return self.get(row["scan_id"])
+
+    def renew(self, scan_id: str, worker: str) -> bool:
+        """Extend ``worker``'s lease; False if the scan is no longer its own."""
+        with self._transaction() as db:
+            cursor = db.execute("UPDATE scans SET lease_until = ?, updated = ? WHERE scan_id = ? "
+                                "AND state = 'processing' AND worker = ?",
+                                (time.time() + self.lease_s, time.time(), scan_id, worker))
+        return cursor.rowcount == 1
+
+    def delivered(self, scan_id: str, bag: Path) -> None:
+        with self._transaction():
+            self._set(scan_id, state="delivered", bag=str(bag), reason=None, worker=None,
+                      lease_until=None)
+
+    def attempt_failed(self, scan_id: str, worker: str, reason: str) -> str:
+        """A worker could not process the scan: requeue it, or fail it after max_attempts.
+        Returns the new state."""
+        scan = self.get(scan_id)
+        if scan is None or scan.state != "processing" or scan.worker != worker:
+            return scan.state if scan else "missing"
+        state = "failed" if scan.attempts >= self.max_attempts else "queued"
+        with self._transaction():
+            self._set(scan_id, state=state, reason=reason, worker=None, lease_until=None)
+        return state
+
+    def retry(self, scan_id: str) -> None:
+        """Queue a failed or cancelled scan again (its bundle must still be there)."""
+        scan = self.get(scan_id)
+        if scan is None:
+            raise KeyError(scan_id)
+        if scan.state not in ("failed", "cancelled") or not scan.bundle:
+            raise ValueError(f"scan {scan_id} is {scan.state}; only failed or cancelled scans "
+                             "with a bundle can be retried")
+        with self._transaction():
+            self._set(scan_id, state="queued", attempts=0, reason=None)
+
+    def cancel(self, scan_id: str) -> None:
+        """Withdraw a queued scan (a processing one finishes first)."""
+        scan = self.get(scan_id)
+        if scan is None:
+            raise KeyError(scan_id)
+        if scan.state not in ("queued", "failed"):
+            raise ValueError(f"scan {scan_id} is {scan.state}; only queued or failed scans "
+                             "can be cancelled")
+        with self._transaction():
+            self._set(scan_id, state="cancelled")

@@ -1,0 +1,206 @@
+"""Starting and stopping the station's device processes (docs/formats.md, "Running station").
+
+Every process starts at once, except that with a ``[sim]`` configuration the pan/tilt driver
+waits for the simulated unit (`station sim-rig`) to publish its pseudo-terminal; the simulated
+cameras wait for the unit themselves. ``wait_running`` returns once every driver's heartbeat
+says ``running``, and names the first process that exited instead. ``stop_all`` stops them in
+stages.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import zmq
+
+from processing.errors import StationError
+from station.runtime.config import StationConfig
+from station.runtime.home import DRIVERS, StationHome
+from station.runtime.sockets import PeerTimeoutError, RequestClient, StatusMonitor
+
+DRIVER_COMMANDS = {
+    "driver-pantilt": ("driver", "pantilt", "--name", "pantilt"),
+    "driver-still": ("driver", "still", "--name", "still"),
+    "driver-left": ("driver", "video", "--name", "left"),
+    "driver-right": ("driver", "video", "--name", "right"),
+}
+LOG_ROTATE_BYTES = 10 * 1024 * 1024  # a process's log is started afresh past this size
+
+
+def run_station(home: Path, *command: str, timeout: float = 300.0
+                ) -> subprocess.CompletedProcess:
+    """Run one ``station --home HOME COMMAND...`` to completion, output captured."""
+    return subprocess.run([sys.executable, "-m", "station.cli", "--home", str(home), *command],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def log_path(home: StationHome, name: str) -> Path:
+    return home.root / "logs" / f"{name}.log"
+
+
+def station_process(home: StationHome, config: Path | None, *command: str) -> subprocess.Popen:
+    """One ``station`` sub-command as a child process; its stderr goes to HOME/logs/NAME.log,
+    NAME being the process name (``driver-left``, ``worker-1``, ...), which is rotated to
+    NAME.log.1 when it has grown past LOG_ROTATE_BYTES."""
+    name = _process_name(command)
+    log = log_path(home, name)
+    log.parent.mkdir(parents=True, exist_ok=True)
+    if log.exists() and log.stat().st_size > LOG_ROTATE_BYTES:
+        os.replace(log, log.with_name(log.name + ".1"))
+    options = () if config is None else ("--config", str(config))
+    with open(log, "a") as stderr:
+        process = subprocess.Popen([sys.executable, "-m", "station.cli", "--home",
+                                    str(home.root), *command, *options],
+                                   stdout=subprocess.DEVNULL, stderr=stderr)
+    process.log = log  # type: ignore[attr-defined]
+    return process
+
+
+def _process_name(command: tuple[str, ...]) -> str:
+    if command[0] == "driver":
+        return f"driver-{command[command.index('--name') + 1]}"
+    if command[0] == "worker":
+        return command[command.index("--name") + 1]
+    return "supervisor" if command[0] == "up" else command[0]
+
+
+def wait_until(predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
+    """Poll ``predicate`` every 50 ms; TimeoutError naming ``what`` after ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"timed out after {timeout_s:g} s waiting for {what}")
+        time.sleep(0.05)
+
+
+def last_line(path: Path) -> str:
+    """The last line a process logged (its one-line error when it failed)."""
+    lines = path.read_text(errors="replace").strip().splitlines() if path.exists() else []
+    return lines[-1] if lines else "no message"
+
+
+class ProcessExitedError(StationError, RuntimeError):
+    """A station process that exited while it was being started; the text is its last line."""
+
+
+def _check_alive(processes: dict[str, subprocess.Popen]) -> None:
+    for name, process in processes.items():
+        if process.poll() is not None:
+            raise ProcessExitedError(f"{name} exited ({process.returncode}): "
+                               f"{last_line(process.log)}")
+
+
+SIM_RIG = ("sim-rig",)
+NEEDS_RIG = "driver-pantilt"  # opens the simulated unit's pseudo-terminal when it starts
+
+
+def start_processes(home: StationHome, config_path: Path | None,
+                    commands: dict[str, tuple[str, ...]], timeout_s: float = 60.0
+                    ) -> dict[str, subprocess.Popen]:
+    """Start every process of ``commands`` (name: station sub-command) at once, except that
+    the pan/tilt driver waits for a simulated rig among them to publish its unit. The
+    simulated cameras wait for the rig themselves, after loading their scene."""
+    processes: dict[str, subprocess.Popen] = {}
+    state = home.sim_rig.ptu_state
+    try:
+        if "sim-rig" in commands:
+            state.unlink(missing_ok=True)
+        for name, command in commands.items():
+            if not (name == NEEDS_RIG and "sim-rig" in commands):
+                processes[name] = station_process(home, config_path, *command)
+        if NEEDS_RIG in commands and NEEDS_RIG not in processes:
+            def rig_ready() -> bool:
+                _check_alive(processes)
+                return state.exists()
+            wait_until(rig_ready, timeout_s, "the simulated rig")
+            processes[NEEDS_RIG] = station_process(home, config_path, *commands[NEEDS_RIG])
+    except BaseException:
+        stop_all(processes)
+        raise
+    return processes
+
+
+def start_station(home: StationHome, config_path: Path | None, timeout_s: float = 120.0
+                  ) -> subprocess.Popen:
+    """`station up` as a child process (its stderr in HOME/logs/supervisor.log), returned once the
+    supervisor reports every process running; RuntimeError with its last line if it exits."""
+    process = station_process(home, config_path, "up")
+    supervisor = RequestClient(zmq.Context.instance(), home.endpoint("supervisor", "control"),
+                               "launcher", timeout_s=0.5, retries=0)
+
+    def running() -> bool:
+        _check_alive({"station up": process})
+        try:
+            status = supervisor.call("status")[0].result
+        except PeerTimeoutError:
+            return False
+        return all(p["state"] == "running" for p in status["processes"].values())
+    try:
+        wait_until(running, timeout_s, "the station to run")
+    except BaseException:
+        stop_all({"station up": process})
+        raise
+    finally:
+        supervisor.close()
+    return process
+
+
+def launch_rig(home: StationHome, config_path: Path, config: StationConfig,
+               timeout_s: float = 60.0) -> dict[str, subprocess.Popen]:
+    """Start the (simulated) rig and the drivers, and wait until all are running."""
+    commands = ({"sim-rig": SIM_RIG} if config.sim is not None else {}) | DRIVER_COMMANDS
+    processes = start_processes(home, config_path, commands, timeout_s)
+    try:
+        wait_running(home, processes, timeout_s)
+    except BaseException:
+        stop_all(processes)
+        raise
+    return processes
+
+
+def wait_running(home: StationHome, processes: dict[str, subprocess.Popen],
+                 timeout_s: float) -> None:
+    """Block until every driver heartbeats ``running``."""
+    monitor = StatusMonitor(zmq.Context.instance(), [home.endpoint(n, "status")
+                                                     for n in DRIVERS])
+    try:
+        def running() -> bool:
+            monitor.poll(0.1)
+            _check_alive(processes)
+            return all(monitor.heartbeats.get(n) is not None
+                       and monitor.heartbeats[n].state == "running" for n in DRIVERS)
+        wait_until(running, timeout_s, "the drivers' heartbeats")
+    finally:
+        monitor.close()
+
+
+def stop_all(processes: dict[str, subprocess.Popen], timeout_s: float = 20.0,
+             meanwhile: Callable[[], object] = lambda: time.sleep(0.05)) -> None:
+    """Stop every process with SIGTERM in stages, each stage at once: the orchestrator, the
+    workers, the drivers, then the simulated rig (so the laser is off before its driver
+    goes, and the drivers before the unit they talk to). A stage still running after
+    ``timeout_s`` is killed; ``meanwhile`` is called while waiting (the supervisor goes on
+    answering its workers)."""
+    stages = [[n for n in processes if n == "orchestrator"],
+              [n for n in processes if n.startswith("worker-")],
+              [n for n in processes if n.startswith("driver-")],
+              [n for n in processes if n == "sim-rig"]]
+    staged = {n for stage in stages for n in stage}
+    stages.append([n for n in processes if n not in staged])
+    for stage in stages:
+        running = [processes[n] for n in stage if processes[n].poll() is None]
+        for process in running:
+            process.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + timeout_s
+        while any(p.poll() is None for p in running) and time.monotonic() < deadline:
+            meanwhile()
+        for process in running:
+            if process.poll() is None:
+                process.kill()
+                process.wait()

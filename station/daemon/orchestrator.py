@@ -1,0 +1,92 @@
+"""`station orchestrator`: the sweep orchestrator as a long-running station process.
+
+It answers ``scan`` requests (from `station scan`) at once with the new scan's id, records the
+scan in the job queue as ``scanning``, and runs the sweep in a thread while it goes on serving
+requests and heartbeats. A finished sweep's bundle goes to ``HOME/bundles/<scan_id>`` and the
+scan is queued for the workers; a failed sweep marks the scan failed with its reason. Scans
+left ``scanning`` by an orchestrator that died are marked failed when it starts again; on a
+stop, a sweep in progress is aborted (laser off) and its scan marked failed.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from typing import Any
+
+import zmq
+
+from station.daemon.job_queue import JobQueue
+from station.runtime.config import StationConfig
+from station.runtime.home import StationHome
+from station.runtime.lifecycle import running
+from station.runtime.sockets import ControlServer, StatusPublisher
+from station.sweep.scan import scan_to_bundle
+
+log = logging.getLogger(__name__)
+NAME = "orchestrator"
+
+
+class Orchestrator:
+    """Scan requests in, bundles into the queue."""
+
+    def __init__(self, home: StationHome, config: StationConfig):
+        self.home = home
+        self.config = config
+        self.queue = JobQueue(home.queue)
+        self.stopping = threading.Event()
+        self.current: str | None = None
+        self._thread: threading.Thread | None = None
+        context = zmq.Context.instance()
+        self.publisher = StatusPublisher(context, home.endpoint(NAME, "status"), NAME)
+        self.server = ControlServer(context, home.endpoint(NAME, "control"), NAME,
+                                    {"scan": self.scan, "state": self.state,
+                                     "shutdown": self.shutdown})
+        for scan in self.queue.scans():
+            if scan.state == "scanning":
+                self.queue.fail(scan.scan_id, "the orchestrator stopped during the sweep")
+
+    def scan(self, title: str, operator: str | None = None, notes: str | None = None
+             ) -> dict[str, Any]:
+        if self.current is not None:
+            raise RuntimeError(f"scan {self.current} is still sweeping; try again when it ends")
+        scan_id = self.queue.new_scan(title, operator, notes)
+        self.current = scan_id
+        self._thread = threading.Thread(target=self._sweep, args=(scan_id, title, operator,
+                                                                  notes), daemon=True)
+        self._thread.start()
+        return {"scan_id": scan_id, "state": "scanning"}
+
+    def _sweep(self, scan_id: str, title: str, operator: str | None, notes: str | None) -> None:
+        queue = JobQueue(self.home.queue)  # this thread's own connection
+        bundle = self.home.root / "bundles" / scan_id
+        try:
+            scan_to_bundle(self.config, self.home, self.publisher, scan_id=scan_id, title=title,
+                           output=bundle, abort=self.stopping, operator=operator, notes=notes)
+            queue.enqueue(scan_id, bundle)
+        except Exception as exc:  # any sweep failure is the scan's reason
+            log.error("scan %s failed: %s", scan_id, exc)
+            queue.fail(scan_id, f"sweep failed: {exc}")
+        finally:
+            queue.close()
+            self.current = None
+
+    def state(self) -> dict[str, Any]:
+        return {"scanning": self.current}
+
+    def shutdown(self) -> dict[str, Any]:
+        self.stopping.set()
+        return {"stopping": True}
+
+    def run(self) -> None:
+        try:
+            with running(self.publisher, self.stopping.set) as watchdog:
+                while not self.stopping.is_set():
+                    watchdog.ping()
+                    self.publisher.detail = {"scanning": self.current}
+                    self.server.serve_one(0.1)
+                if self._thread is not None:
+                    self._thread.join()  # a sweep in progress is aborted (laser off) first
+        finally:
+            self.server.close()
+            self.queue.close()

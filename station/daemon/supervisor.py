@@ -1,0 +1,172 @@
+"""`station up`: the supervisor of one station (docs/formats.md, "Running station").
+
+It starts the simulated rig (if configured), the four drivers, the orchestrator and N workers
+as child processes, restarts any that exits unexpectedly (at most ``RESTARTS`` times in
+``RESTART_WINDOW_S``, after which it is ``failed``), and answers the workers' requests to the
+job dispatcher (station.daemon.dispatcher) on its control endpoint, and on a tcp endpoint for
+workers on other machines if configured; expired leases are requeued every second.
+``status`` reports every process with its heartbeat age, the laser and the queue; ``down``
+(or SIGTERM/SIGINT) stops the orchestrator first (its sweep ends with the laser off), then the
+workers, the drivers and the rig, and ``station up`` exits 0.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import subprocess
+import time
+from collections import deque
+from pathlib import Path
+from typing import Any
+
+import zmq
+
+from station.daemon.dispatcher import Dispatcher
+from station.daemon.launcher import (
+    DRIVER_COMMANDS,
+    SIM_RIG,
+    start_processes,
+    station_process,
+    stop_all,
+    wait_running,
+)
+from station.runtime.config import StationConfig
+from station.runtime.home import StationHome
+from station.runtime.lifecycle import running
+from station.runtime.sockets import ControlServer, StatusMonitor, StatusPublisher
+
+log = logging.getLogger(__name__)
+NAME = "supervisor"
+RESTARTS = 5
+RESTART_WINDOW_S = 60.0
+STARTUP_TIMEOUT_S = 60.0
+
+
+def pid_file(home: StationHome) -> Path:
+    return home.run / "supervisor.pid"
+
+
+class Supervisor:
+    """Children, dispatcher and status of one station."""
+
+    def __init__(self, home: StationHome, config: StationConfig, config_path: Path | None,
+                 children: bool = True):
+        self.home = home
+        self.children = children  # False under systemd: the units run the processes
+        self.config = config
+        self.config_path = config_path
+        self.stopping = False
+        self.commands: dict[str, tuple[str, ...]] = {}
+        if config.sim is not None:
+            self.commands["sim-rig"] = SIM_RIG
+        self.commands.update(DRIVER_COMMANDS)
+        self.commands["orchestrator"] = ("orchestrator",)
+        for i in range(1, config.workers + 1):
+            self.commands[f"worker-{i}"] = ("worker", "--name", f"worker-{i}")
+        self.processes: dict[str, subprocess.Popen] = {}
+        self.states: dict[str, str] = {name: "starting" for name in self.commands}
+        self.restarts: dict[str, deque[float]] = {name: deque() for name in self.commands}
+        context = zmq.Context.instance()
+        self.publisher = StatusPublisher(context, home.endpoint(NAME, "status"), NAME)
+        self.dispatcher = Dispatcher(home, config, self.publisher)
+        self.server = ControlServer(context, home.endpoint(NAME, "control"), NAME, {
+            **self.dispatcher.handlers(), "status": self.status, "down": self.down})
+        self.remote_server = self.dispatcher.remote_server(context, NAME)
+        self.monitor = StatusMonitor(context, [home.endpoint(n, "status")
+                                               for n in self.commands if n != "sim-rig"])
+
+    def _serve(self, timeout_s: float) -> None:
+        self.server.serve_one(timeout_s)
+        if self.remote_server is not None:
+            self.remote_server.serve_one(0.0)
+
+    def _start(self, name: str) -> None:
+        self.processes[name] = station_process(self.home, self.config_path, *self.commands[name])
+
+    def start(self) -> None:
+        """Start every child and wait until the drivers run."""
+        if not self.children:
+            return
+        self.processes.update(start_processes(self.home, self.config_path, self.commands,
+                                              STARTUP_TIMEOUT_S))
+        try:
+            wait_running(self.home, {n: p for n, p in self.processes.items()
+                                     if n in DRIVER_COMMANDS}, STARTUP_TIMEOUT_S)
+        except BaseException:
+            stop_all(self.processes)
+            raise
+
+    # Operators' requests
+    def status(self) -> dict[str, Any]:
+        now = time.monotonic()
+        processes = {NAME: {"pid": os.getpid(), "state": "running", "heartbeat_age_s": 0.0,
+                            "detail": {}}}
+        for name in self.commands:
+            process = self.processes.get(name)
+            heard = self.monitor.last_seen.get(name)
+            heartbeat = self.monitor.heartbeats.get(name)
+            pid = process.pid if process else (heartbeat.pid if heartbeat else 0)
+            state = self.states[name] if self.children else (
+                heartbeat.state if heartbeat and now - heard < 2.0 else "stopped")
+            processes[name] = {"pid": pid, "state": state,
+                               "heartbeat_age_s": round(now - heard, 3) if heard else None,
+                               "detail": heartbeat.detail if heartbeat else {}}
+        pantilt = self.monitor.heartbeats.get("driver-pantilt")
+        laser = pantilt.detail.get("laser", "unknown") if pantilt else "unknown"
+        return {"processes": processes, "laser": laser,
+                "queue": self.dispatcher.queue.counts()}
+
+    def down(self) -> dict[str, Any]:
+        self.stopping = True
+        return {"stopping": True}
+
+    def _supervise(self) -> None:
+        for name, process in list(self.processes.items()):
+            heartbeat = self.monitor.heartbeats.get(name)
+            if process.poll() is None:
+                if self.states[name] in ("starting", "restarting") and (
+                        name == "sim-rig" or (heartbeat and heartbeat.state == "running")):
+                    self.states[name] = "running"
+                continue
+            if self.states[name] == "failed":
+                continue
+            history = self.restarts[name]
+            now = time.monotonic()
+            while history and now - history[0] > RESTART_WINDOW_S:
+                history.popleft()
+            if len(history) >= RESTARTS:
+                self.states[name] = "failed"
+                log.error("%s keeps exiting; not restarted again", name)
+                continue
+            log.warning("%s exited with %s; restarting", name, process.returncode)
+            history.append(now)
+            self.states[name] = "restarting"
+            self._start(name)
+
+    def run(self) -> None:
+        pid_file(self.home).parent.mkdir(parents=True, exist_ok=True)
+        pid_file(self.home).write_text(f"{os.getpid()}\n")
+        try:
+            with running(self.publisher, self.down, start=self.start) as watchdog:
+                try:
+                    next_expiry = 0.0
+                    while not self.stopping:
+                        watchdog.ping()
+                        self._serve(0.05)
+                        self.monitor.poll(0.0)
+                        self._supervise()
+                        if time.monotonic() > next_expiry:
+                            self.dispatcher.queue.expire_leases()
+                            next_expiry = time.monotonic() + 1.0
+                finally:
+                    self.publisher.state = "stopped"
+                    self.dispatcher.stopping = True  # workers finish their jobs, take no new ones
+                    stop_all(self.processes, meanwhile=lambda: self._serve(0.05))
+        finally:
+            self.server.close()
+            if self.remote_server is not None:
+                self.remote_server.close()
+            self.monitor.close()
+            self.dispatcher.queue.close()
+            pid_file(self.home).unlink(missing_ok=True)

@@ -1,0 +1,192 @@
+"""`station worker --name worker-N`: a processing worker (paper Secs. 4-5).
+
+A worker asks the supervisor's dispatcher for a job over ZeroMQ (request/reply with timeouts),
+renews the job's lease from a second thread while it works, restores the scan bundle
+(`station process` with its intermediates), delivers the BagIt bag into the watch folder and
+acknowledges. A bundle that cannot be processed is reported with its reason and the worker
+goes on with the next job; a worker that dies mid-job simply stops renewing, and the job goes
+back to the queue for another worker.
+
+Each stage is published as a ``progress`` event on the worker's status endpoint, for the
+operator's progress bar. On a processing machine (``[remote]`` in its configuration) the
+dispatcher is a tcp endpoint with CURVE keys; the worker fetches the bundle through it and
+sends the restoration back, and the station delivers the bag.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import threading
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+import zmq
+
+from drivers.errors import DeviceError
+from processing.errors import InputError
+from processing.pipeline import RestoreOptions
+from station.daemon.delivery import deliver_to_watch_folder, failure_reason
+from station.formats.folder_transfer import pack_folder, unpack_folder
+from station.restoration.restore_bundle import run_process
+from station.runtime.config import StationConfig
+from station.runtime.home import StationHome
+from station.runtime.lifecycle import running
+from station.runtime.sockets import (
+    CurveKeys,
+    PeerTimeoutError,
+    RemoteError,
+    RequestClient,
+    StatusPublisher,
+)
+
+log = logging.getLogger(__name__)
+IDLE_S = 0.1  # between asks for a job while the queue is empty
+TRANSFER_S = 120.0  # a bundle or a restoration between machines
+# Typical seconds of each processing stage (the folded map on the simulated rig), from which
+# the operator's progress bar shows how far a job has got when a stage begins.
+STAGE_SECONDS = {"loading": 0.3, "depth_image": 0.45, "shading": 0.5, "mesh": 0.01,
+                 "flatten": 0.05, "texture_map": 1.05, "writing": 1.0, "delivering": 0.4}
+
+
+def stage_fraction(stage: str) -> float:
+    """Share of a typical job done when ``stage`` begins (unknown stages: the end)."""
+    names = list(STAGE_SECONDS)
+    if stage not in STAGE_SECONDS:
+        return 1.0
+    return sum(STAGE_SECONDS[n] for n in names[:names.index(stage)]) / sum(
+        STAGE_SECONDS.values())
+
+
+class Worker:
+    """One worker process's loop."""
+
+    def __init__(self, name: str, home: StationHome, config: StationConfig,
+                 context: zmq.Context | None = None):
+        self.name = name
+        self.home = home
+        self.config = config
+        self.context = context or zmq.Context.instance()
+        self.stopping = threading.Event()
+        self.dispatcher_silent = False
+        self.session = uuid.uuid4().hex  # this process's asks for jobs, told apart from a
+        # restarted worker's of the same name
+        remote = config.remote
+        self.endpoint = home.endpoint("supervisor", "control") if remote is None \
+            else remote.dispatcher
+        self.curve = None if remote is None or remote.curve_secret_file is None else \
+            CurveKeys(remote.curve_secret_file,
+                      server_public_file=remote.curve_server_public_file)
+        # One short attempt per ask, so a stop is noticed within a second when the dispatcher
+        # is gone; reports retry on their own (_report).
+        self.client = RequestClient(self.context, self.endpoint, name, timeout_s=1.0,
+                                    retries=0, curve=self.curve)
+        self.publisher = StatusPublisher(self.context, home.endpoint(name, "status"), name)
+
+    def run(self) -> None:
+        try:
+            with running(self.publisher, self.stopping.set) as watchdog:
+                while not self.stopping.is_set():
+                    watchdog.ping()
+                    job = self._ask_for_job()
+                    if not job:
+                        self.stopping.wait(IDLE_S)
+                        continue
+                    self.publisher.detail = {"scan_id": job["scan_id"]}
+                    self._work(job)
+                    self.publisher.detail = {}
+        finally:
+            self.client.close()
+
+    def _ask_for_job(self) -> dict[str, Any]:
+        """The dispatcher's next job, or {}; a dispatcher that stops or starts answering again
+        is logged once each time, not at every ask."""
+        try:
+            job = self.client.call("take", worker=self.name, session=self.session)[0].result
+        except PeerTimeoutError:
+            if not self.dispatcher_silent:
+                log.warning("%s: the dispatcher at %s does not answer; asking again until it "
+                            "does", self.name, self.endpoint)
+            self.dispatcher_silent = True
+            return {}
+        if self.dispatcher_silent:
+            log.warning("%s: the dispatcher answers again", self.name)
+        self.dispatcher_silent = False
+        return job
+
+    def _work(self, job: dict[str, Any]) -> None:
+        done = threading.Event()
+        renewer = threading.Thread(target=self._renew, args=(job["scan_id"], done), daemon=True)
+        renewer.start()
+        try:
+            bag = self.process(job)
+        except (InputError, DeviceError, OSError, ValueError, RemoteError) as exc:
+            done.set()
+            self._report("failed", scan_id=job["scan_id"], worker=self.name,
+                         reason=failure_reason(exc))
+            return
+        finally:
+            done.set()
+            renewer.join()
+        if self.config.remote is None:  # a remote worker's bag was recorded when delivered
+            self._report("done", scan_id=job["scan_id"], worker=self.name, bag=str(bag))
+
+    def process(self, job: dict[str, Any]) -> Path:
+        """Restore the bundle and deliver its bag; returns the bag. On a processing machine
+        (``[remote]``) the bundle is fetched from the dispatcher and the restoration sent
+        back to it, which delivers the bag on the station."""
+        scan_id = job["scan_id"]
+        work = self.home.root / "work" / scan_id
+        if work.exists():
+            shutil.rmtree(work)
+        def on_stage(stage: str) -> None:
+            progress = {"scan_id": scan_id, "stage": stage, "fraction": stage_fraction(stage)}
+            self.publisher.event("progress", **progress)
+            if self.config.remote is not None:  # the station's operator sees it through the
+                try:                             # dispatcher; a lost one does not matter
+                    self.client.call("progress", worker=self.name, **progress)
+                except (PeerTimeoutError, RemoteError) as exc:
+                    log.warning("%s: progress not sent: %s", self.name, exc)
+        try:
+            if self.config.remote is None:
+                run_process(Path(job["bundle"]), work, RestoreOptions(), save_intermediates=True,
+                            on_stage=on_stage)
+                on_stage("delivering")
+                return deliver_to_watch_folder(job, work, self.home, self.config)
+            _, payload = self.client.call("fetch", scan_id=scan_id, worker=self.name,
+                                          timeout_s=TRANSFER_S)
+            bundle = unpack_folder(payload or b"", work / "bundle",
+                                   f"{self.endpoint}: the bundle of {scan_id}")
+            run_process(bundle, work / "restored", RestoreOptions(), save_intermediates=True,
+                        on_stage=on_stage)
+            on_stage("delivering")
+            reply, _ = self.client.call("deliver", scan_id=scan_id, worker=self.name,
+                                        payload=pack_folder(work / "restored"),
+                                        timeout_s=TRANSFER_S)
+            return Path(reply.result["bag"])
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+
+    def _renew(self, scan_id: str, done: threading.Event) -> None:
+        client = RequestClient(self.context, self.endpoint, self.name, timeout_s=5.0,
+                               curve=self.curve)
+        try:
+            while not done.wait(self.config.job_lease_s / 4):
+                try:
+                    client.call("renew", scan_id=scan_id, worker=self.name)
+                except (PeerTimeoutError, RemoteError) as exc:
+                    log.warning("%s: lease renewal failed: %s", self.name, exc)
+        finally:
+            client.close()
+
+    def _report(self, op: str, **args: Any) -> None:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:
+            try:
+                self.client.call(op, **args)
+                return
+            except PeerTimeoutError:
+                log.warning("%s: no answer to %s; retrying", self.name, op)
+        log.error("%s: gave up reporting %s for %s", self.name, op, args.get("scan_id"))

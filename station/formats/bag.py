@@ -1,0 +1,110 @@
+"""Delivery of a restored scan to the watch folder as one BagIt bag (RFC 8493).
+
+The bag is assembled under ``WATCH/.staging/`` (the same file system, so the final rename is
+atomic; station.runtime.atomic_files), validated with the ``bagit`` library, fsynced, and then
+renamed to ``WATCH/<scan_id>`` in one step: an archivist's tool never sees a partial bag, and a
+bag already there means the scan was delivered and is not delivered again. Any failure (a full
+disk, an unwritable folder) removes the staging copy and leaves the watch folder untouched.
+
+Bag layout: ``data/restored.tif`` (the archival master), ``data/report.json``,
+``data/mesh.ply`` (the 3D mesh that was flattened), ``data/raw/`` (the scan bundle as
+received), ``data/previews/`` (PNG previews, and the input and the restored page side by
+side); sha256 manifests; ``bag-info.txt`` with the title, operator, notes, dates, station and
+software.
+"""
+
+from __future__ import annotations
+
+import platform
+import shutil
+from pathlib import Path
+
+import bagit
+import cv2
+import numpy as np
+
+from processing.mesh_previews import over_white
+from station import __version__
+from station.runtime.atomic_files import StagedFolder
+
+STAGING = ".staging"
+PREVIEW_PX = 1024
+
+
+def preview(image_path: Path, target: Path) -> None:
+    """A PNG no larger than PREVIEW_PX of ``image_path`` (8 or 16 bit, any channels)."""
+    image = cv2.imread(str(image_path), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        return
+    if image.dtype == np.uint16:
+        image = (image // 257).astype(np.uint8)
+    scale = PREVIEW_PX / max(image.shape[:2])
+    if scale < 1.0:
+        image = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    cv2.imwrite(str(target), image)
+
+
+def on_white(image: np.ndarray) -> np.ndarray:
+    """An 8-bit BGR or BGRA image as BGR, transparent pixels white."""
+    if image.ndim == 2:
+        return cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    if image.shape[2] == 3:
+        return image
+    return np.round(over_white(image, 255.0)).astype(np.uint8)
+
+
+def before_after(before: Path, after: Path, target: Path, gap_px: int = 16) -> None:
+    """The two preview PNGs side by side at the same height, on white."""
+    images = [cv2.imread(str(path), cv2.IMREAD_UNCHANGED) for path in (before, after)]
+    if any(image is None for image in images):
+        return
+    height = min(image.shape[0] for image in images)
+    scaled = [on_white(cv2.resize(image, (round(image.shape[1] * height / image.shape[0]),
+                                          height), interpolation=cv2.INTER_AREA))
+              for image in images]
+    gap = np.full((height, gap_px, 3), 255, np.uint8)
+    cv2.imwrite(str(target), np.hstack([scaled[0], gap, scaled[1]]))
+
+
+def bag_info(scan: dict[str, object]) -> dict[str, str]:
+    """bag-info.txt fields of a scan."""
+    info = {"External-Identifier": str(scan["scan_id"]), "Title": str(scan["title"]),
+            "Source-Organization": "Document scanning station",
+            "Station-Id": platform.node(), "Software": f"scanstation {__version__}",
+            "Scan-Created": str(scan.get("created", ""))}
+    if scan.get("operator"):
+        info["Contact-Name"] = str(scan["operator"])
+    if scan.get("notes"):
+        info["Internal-Sender-Description"] = str(scan["notes"])
+    if scan.get("reprocessed_from"):
+        info["Reprocessed-From"] = str(scan["reprocessed_from"])
+    return info
+
+
+def deliver(scan: dict[str, object], bundle: Path, restored: Path, watch: Path) -> Path:
+    """Bag ``restored`` (station process's OUTDIR) with ``bundle`` into ``watch``; returns the
+    bag. An existing bag of the scan is returned as it is."""
+    watch = Path(watch)
+    target = watch / str(scan["scan_id"])
+    if target.exists():
+        return target
+    for stale in (watch / STAGING).glob(f".{target.name}.*.partial"):
+        shutil.rmtree(stale, ignore_errors=True)  # left by a worker that died mid-delivery
+    with StagedFolder(target, staging_parent=watch / STAGING) as staging:
+        (staging / "previews").mkdir()
+        shutil.copy2(restored / "restored.tif", staging / "restored.tif")
+        if (restored / "report.json").exists():
+            shutil.copy2(restored / "report.json", staging / "report.json")
+        shutil.copytree(bundle, staging / "raw")
+        for still in sorted(bundle.glob("still.*")):
+            preview(still, staging / "previews" / "input.png")
+        preview(restored / "restored.tif", staging / "previews" / "restored.png")
+        before_after(staging / "previews" / "input.png", staging / "previews" / "restored.png",
+                     staging / "previews" / "before_after.png")
+        for intermediate in sorted((restored / "intermediates").glob("*.png")):
+            preview(intermediate, staging / "previews" / intermediate.name)
+        if (restored / "intermediates" / "mesh.ply").exists():
+            shutil.copy2(restored / "intermediates" / "mesh.ply", staging / "mesh.ply")
+        bag = bagit.make_bag(str(staging), bag_info(scan), checksums=["sha256"])
+        bag.validate()
+    return target

@@ -1,0 +1,137 @@
+"""Loading and validating a scan bundle directory (docs/formats.md, "Scan bundle")."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import tifffile
+import trimesh
+
+from calibration.calibration_file import load_calibration
+from processing.camera import Camera
+from processing.errors import InputError
+from processing.json_input import read_json_file
+
+SCAN_FORMAT = "scanstation-scan/1"
+STILL_NAMES = ("still.tif", "still.tiff", "still.png")
+
+
+@dataclass(frozen=True)
+class ScanBundle:
+    """A validated scan bundle: metadata, cameras, the still image and the cloud."""
+
+    path: Path
+    scan: dict[str, Any]
+    cameras: dict[str, Camera]
+    still: np.ndarray  # (H, W, 3) uint8 or uint16, RGB
+    points: np.ndarray  # (N, 3) float64 world mm
+    faces: np.ndarray | None  # (M, 3) int64 or None
+
+    @property
+    def still_camera(self) -> Camera:
+        return self.cameras["still"]
+
+    @property
+    def bit_depth(self) -> int:
+        return 16 if self.still.dtype == np.uint16 else 8
+
+
+def load_scan_json(path: Path) -> dict[str, Any]:
+    """Read scan.json and check its format string and required fields."""
+    document = read_json_file(path)
+    if not isinstance(document, dict):
+        raise InputError(path, "must hold a JSON object")
+    if document.get("format") != SCAN_FORMAT:
+        raise InputError(path, f"format is {document.get('format')!r}, expected {SCAN_FORMAT!r}")
+    for key in ("scan_id", "title", "created"):
+        if not isinstance(document.get(key), str):
+            raise InputError(path, f"{key} must be a string")
+    return document
+
+
+def _as_rgb(image: np.ndarray, path: Path) -> np.ndarray:
+    if image.ndim == 2:
+        image = np.repeat(image[:, :, None], 3, axis=2)
+    if image.ndim != 3 or image.shape[2] not in (3, 4):
+        raise InputError(path, f"expected an RGB image, got shape {image.shape}")
+    if image.dtype not in (np.uint8, np.uint16):
+        raise InputError(path, f"expected 8 or 16 bit samples, got {image.dtype}")
+    return np.ascontiguousarray(image[:, :, :3])
+
+
+def load_still(bundle_dir: Path) -> tuple[Path, np.ndarray]:
+    """Find and read the still image as RGB, 8 or 16 bit."""
+    for name in STILL_NAMES:
+        path = bundle_dir / name
+        if path.exists():
+            break
+    else:
+        raise InputError(bundle_dir / "still.tif", "missing (neither still.tif nor still.png)")
+    return path, read_rgb_image(path)
+
+
+def read_rgb_image(path: Path) -> np.ndarray:
+    """An 8 or 16 bit TIFF or PNG image as (H, W, 3) RGB; InputError naming ``path``."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(path, "missing")
+    try:
+        if path.suffix.lower() in (".tif", ".tiff"):
+            image = tifffile.imread(path)
+        else:
+            image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+            if image is not None and image.ndim == 3:
+                image = cv2.cvtColor(image, cv2.COLOR_BGRA2RGBA if image.shape[2] == 4
+                                     else cv2.COLOR_BGR2RGB)
+    except Exception as exc:  # decoders raise many types on corrupt files
+        raise InputError(path, f"unreadable image: {exc}") from None
+    if image is None:
+        raise InputError(path, "unreadable image")
+    return _as_rgb(np.asarray(image), path)
+
+
+def load_cloud(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    """Read cloud.ply: finite (N,3) points in mm and optional triangle faces."""
+    if not path.exists():
+        raise InputError(path, "missing")
+    try:
+        geometry = trimesh.load(path, file_type="ply", process=False)
+    except Exception as exc:  # trimesh raises many types on malformed PLY
+        raise InputError(path, f"malformed PLY: {exc}") from None
+    points = np.asarray(getattr(geometry, "vertices", np.zeros((0, 3))), dtype=np.float64)
+    faces = getattr(geometry, "faces", None)
+    if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:
+        raise InputError(path, "empty cloud: no x y z vertices")
+    if not np.isfinite(points).all():
+        bad = int((~np.isfinite(points).all(axis=1)).sum())
+        raise InputError(path, f"{bad} vertices have non-finite coordinates")
+    if faces is not None:
+        faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+        if len(faces) == 0:
+            faces = None
+        elif faces.min() < 0 or faces.max() >= len(points):
+            raise InputError(path, "faces index vertices that do not exist")
+    return points, faces
+
+
+def load_bundle(bundle_dir: Path) -> ScanBundle:
+    """Load and validate a whole scan bundle; raise InputError on the first problem."""
+    bundle_dir = Path(bundle_dir)
+    if not bundle_dir.is_dir():
+        raise InputError(bundle_dir, "not a directory")
+    scan = load_scan_json(bundle_dir / "scan.json")
+    cameras = load_calibration(bundle_dir / "calibration.json", required=("still",))
+    still_path, still = load_still(bundle_dir)
+    expected = cameras["still"].size
+    if (still.shape[1], still.shape[0]) != expected:
+        raise InputError(
+            still_path,
+            f"image is {still.shape[1]}x{still.shape[0]} but calibration.json cameras.still.size"
+            f" is {expected[0]}x{expected[1]}",
+        )
+    points, faces = load_cloud(bundle_dir / "cloud.ply")
+    return ScanBundle(bundle_dir, scan, cameras, still, points, faces)

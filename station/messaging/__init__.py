@@ -1,1 +1,0 @@
-"""ZeroMQ messaging between the station's processes."""

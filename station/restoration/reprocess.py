@@ -1,0 +1,56 @@
+"""`station reprocess BAG...`: restore delivered scans again, e.g. after a calibration fix.
+
+The delivered bag is validated and left untouched; its raw scan bundle is restored with the
+current software and delivered as a new bag ``<scan_id>-rN`` (the next free N) beside it, whose
+bag-info names the bag it was made from.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import bagit
+
+from processing.errors import InputError
+from processing.pipeline import RestoreOptions
+from station.formats.bag import deliver
+from station.restoration.restore_bundle import run_process
+
+
+def next_version(watch: Path, scan_id: str) -> str:
+    """The first ``<scan_id>-rN`` not yet in ``watch``."""
+    original = scan_id.split("-r")[0] if "-r" in scan_id else scan_id
+    n = 1
+    while (watch / f"{original}-r{n}").exists():
+        n += 1
+    return f"{original}-r{n}"
+
+
+def reprocess(bag_path: Path, work_root: Path | None = None) -> Path:
+    """Restore the bag's raw bundle again and deliver the new version beside it."""
+    bag_path = Path(bag_path)
+    try:
+        bag = bagit.Bag(str(bag_path))
+        bag.validate()
+    except (bagit.BagError, bagit.BagValidationError) as exc:
+        raise InputError(bag_path, f"not a valid bag: {exc}") from None
+    info = bag.info
+    original = str(info.get("External-Identifier", bag_path.name))
+    scan: dict[str, Any] = {"scan_id": next_version(bag_path.parent, original),
+                            "title": info.get("Title", original),
+                            "operator": info.get("Contact-Name"),
+                            "notes": info.get("Internal-Sender-Description"),
+                            "created": info.get("Scan-Created", ""),
+                            "reprocessed_from": bag_path.name}
+    raw = bag_path / "data" / "raw"
+    with tempfile.TemporaryDirectory(dir=work_root) as work:
+        restored = Path(work) / "restored"
+        run_process(raw, restored, RestoreOptions(), save_intermediates=True)
+        return deliver(scan, raw, restored, bag_path.parent)
+
+
+def run_reprocess(bags: list[Path]) -> dict[str, Any]:
+    return {"bags": [str(reprocess(bag)) for bag in bags]}
+

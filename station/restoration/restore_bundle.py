@@ -1,0 +1,130 @@
+"""`station process`: restore a scan bundle into OUTDIR/restored.tif without partial output."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from processing.errors import InputError
+from processing.mesh_previews import mesh_previews
+from processing.pipeline import RestoreOptions, RestoreResult, restore
+from processing.ply_writer import write_mesh_ply
+from processing.tiff_writer import TiffProvenance, quantize, write_archival_tiff
+from processing.xmp_packet import xmp_packet
+from station import __version__
+from station.formats.scan_bundle import ScanBundle, load_bundle
+
+SOFTWARE = f"scanstation {__version__}"
+
+
+@dataclass(frozen=True)
+class ProcessOutput:
+    """Where the results went and what the pipeline reported."""
+
+    restored: Path
+    report: dict[str, object]
+
+
+def still_as_float(bundle: ScanBundle) -> np.ndarray:
+    """The still image as float32 RGB in [0, 1]."""
+    top = 65535.0 if bundle.bit_depth == 16 else 255.0
+    return bundle.still.astype(np.float32) / np.float32(top)
+
+
+def _write_png(path: Path, image: np.ndarray) -> None:
+    if image.dtype == bool:
+        data = image.astype(np.uint8) * 255
+    else:
+        scaled = image / max(float(np.nanmax(image)), 1e-12)
+        data = quantize(np.nan_to_num(scaled), 8)
+    if data.ndim == 3:
+        data = cv2.cvtColor(data, cv2.COLOR_RGBA2BGRA if data.shape[2] == 4 else cv2.COLOR_RGB2BGR)
+    if not cv2.imwrite(str(path), data):
+        raise OSError(f"{path}: cannot write PNG")
+
+
+def _write_outputs(
+    staging: Path, bundle: ScanBundle, result: RestoreResult, options: RestoreOptions,
+    save_intermediates: bool,
+) -> None:
+    description = (f"Restored 2D content of scan {bundle.scan['scan_id']} "
+                   f"({bundle.scan['title']}): {options.describe()}.")
+    created = datetime.now().astimezone()
+    artist = operator if isinstance(operator := bundle.scan.get("operator"), str) else None
+    provenance = TiffProvenance(
+        description=description, software=SOFTWARE, created=created, artist=artist,
+        xmp=xmp_packet(title=str(bundle.scan["title"]), identifier=str(bundle.scan["scan_id"]),
+                       description=description, software=SOFTWARE, created=created,
+                       creator=artist),
+    )
+    pixels = quantize(result.image, bundle.bit_depth)
+    write_archival_tiff(staging / "restored.tif", pixels, result.dpi, provenance)
+    report = {"scan_id": bundle.scan["scan_id"], "options": options.describe(), **result.report}
+    (staging / "report.json").write_text(json.dumps(report, indent=2, default=float) + "\n")
+    if save_intermediates:
+        folder = staging / "intermediates"
+        folder.mkdir()
+        for name, image in result.intermediates.items():
+            _write_png(folder / f"{name}.png", image)
+        if result.mesh is not None and result.flat_pixels is not None:
+            write_mesh_ply(folder / "mesh.ply", result.mesh.vertices, result.mesh.faces)
+            previews = mesh_previews(still_as_float(bundle), result.image, result.mesh,
+                                     result.flat_pixels)
+            for name, image in previews.items():
+                _write_png(folder / f"{name}.png", image)
+
+
+def _publish(staging: Path, outdir: Path) -> None:
+    """Move staged files into OUTDIR; restored.tif last, so its presence means complete."""
+    stale = outdir / "intermediates"
+    if stale.is_dir() and not (staging / "intermediates").exists():
+        shutil.rmtree(stale)  # from an earlier run with --save-intermediates
+    names = sorted(p.name for p in staging.iterdir())
+    names.sort(key=lambda name: name == "restored.tif")
+    for name in names:
+        target = outdir / name
+        if target.is_dir():
+            shutil.rmtree(target)
+        os.replace(staging / name, target)
+
+
+def run_process(
+    bundle_dir: Path, outdir: Path, options: RestoreOptions, save_intermediates: bool = False,
+    on_stage: Callable[[str], object] = lambda _: None,
+) -> ProcessOutput:
+    """Load, restore and write; on any error nothing new is left in OUTDIR. ``on_stage`` is
+    told each stage as it begins: ``loading``, the pipeline's stages, ``writing``."""
+    on_stage("loading")
+    bundle = load_bundle(bundle_dir)
+    try:
+        with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            result = restore(still_as_float(bundle), bundle.still_camera, bundle.points,
+                             bundle.faces, options, on_stage)
+    except InputError as exc:  # the pipeline names a stage; the operator needs the file
+        raise InputError(bundle.path / "cloud.ply",
+                         f"cannot be restored with calibration.json: {exc.source}: {exc.problem}"
+                         ) from None
+    created_outdir = not outdir.exists()
+    outdir.mkdir(parents=True, exist_ok=True)
+    try:
+        with tempfile.TemporaryDirectory(prefix=".staging-", dir=outdir) as tmp:
+            staging = Path(tmp)
+            on_stage("writing")
+            _write_outputs(staging, bundle, result, options, save_intermediates)
+            _publish(staging, outdir)
+    except BaseException:
+        if created_outdir:
+            shutil.rmtree(outdir, ignore_errors=True)
+        raise
+    return ProcessOutput(outdir / "restored.tif", result.report)

@@ -1,0 +1,280 @@
+"""The station's configuration file (TOML), validated with pydantic.
+
+One file names every device (nothing is found by guessing), the calibration, the sweep and,
+when ``[sim]`` is present, the simulated rig that stands in for the hardware. Paths in it are
+relative to the file. Errors name the file and the key, in one line.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Literal, TypeVar
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from processing.errors import InputError
+
+VIDEO_NAMES = ("left", "right")
+Section = TypeVar("Section", bound=BaseModel)
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class VideoConfig(_Section):
+    """One video camera: a V4L2 device by stable path, or the simulated camera."""
+
+    source: Literal["v4l2", "sim"] = "v4l2"
+    device: str = ""  # e.g. /dev/v4l/by-id/usb-...-video-index0
+    width: int = Field(640, gt=0)
+    height: int = Field(480, gt=0)
+    fps: float = Field(30.0, gt=0)
+    exposure: float | None = None
+    gain: float | None = None
+    white_balance_k: float | None = None
+
+    @model_validator(mode="after")
+    def _device_for_v4l2(self) -> VideoConfig:
+        if self.source == "v4l2" and not self.device:
+            raise ValueError("device is required for a v4l2 camera")
+        return self
+
+
+class StillConfig(_Section):
+    """The still camera: PTP over USB by vendor/product id (and serial), or simulated."""
+
+    transport: Literal["usb", "sim"] = "usb"
+    vendor_id: int = Field(0, ge=0, le=0xFFFF)
+    product_id: int = Field(0, ge=0, le=0xFFFF)
+    serial: str | None = None
+    capture_timeout_s: float = Field(30.0, gt=0)
+
+    @model_validator(mode="after")
+    def _ids_for_usb(self) -> StillConfig:
+        if self.transport == "usb" and not (self.vendor_id and self.product_id):
+            raise ValueError("vendor_id and product_id are required for a usb still camera")
+        return self
+
+
+class PanTiltConfig(_Section):
+    """The pan/tilt unit's serial port and how its laser is switched."""
+
+    port: str = ""  # e.g. /dev/serial/by-id/usb-FTDI_...; empty on the simulated rig
+    baudrate: int = Field(9600, gt=0)
+    laser: Literal["aux", "relay"] = "aux"
+    aux_command: str = "XO"
+    relay_port: str = ""
+    relay_on: str = ""  # hex bytes, e.g. "A00101A2"
+    relay_off: str = ""
+    laser_lease_s: float = Field(5.0, gt=0)  # the laser goes off unless renewed this often
+
+    @model_validator(mode="after")
+    def _relay_settings(self) -> PanTiltConfig:
+        if self.laser == "relay" and not (self.relay_port and self.relay_on and self.relay_off):
+            raise ValueError("relay_port, relay_on and relay_off are required for laser = relay")
+        return self
+
+
+class SweepConfig(_Section):
+    """The laser sweep (paper Sec. 3)."""
+
+    mode: Literal["continuous", "step"] = "continuous"
+    tilt_start_deg: float | None = None  # None on the simulated rig: the page's extent
+    tilt_end_deg: float | None = None
+    pan_deg: float = 0.0
+    stripes: int = Field(640, gt=1)  # step: stripe count; continuous: frames (0.44 mm apart)
+    backgrounds: int = Field(4, gt=0)  # laser-off stereo pairs averaged as background
+    settle_s: float = Field(0.05, ge=0)
+
+    @model_validator(mode="after")
+    def _range(self) -> SweepConfig:
+        if (self.tilt_start_deg is None) != (self.tilt_end_deg is None):
+            raise ValueError("give both tilt_start_deg and tilt_end_deg, or neither")
+        if self.tilt_start_deg is not None and self.tilt_start_deg == self.tilt_end_deg:
+            raise ValueError("tilt_start_deg and tilt_end_deg must differ")
+        return self
+
+
+class SimConfig(_Section):
+    """The simulated rig: a scene, and how much faster than real time it runs."""
+
+    scene: str = "checker-folds"
+    time_scale: float = Field(1.0, gt=0)
+    still_size: tuple[int, int] = (768, 512)
+    laser_origin_mm: tuple[float, float, float] = (0.0, -60.0, 700.0)
+    ptu_resolution_arcsec: float = Field(92.5714, gt=0)  # a PTU-D46 in half-step mode
+    still_latency_s: float = Field(0.5, ge=0)
+
+
+def _tcp_with_keys(endpoint: str, keys: dict[str, Path | None], key: str) -> None:
+    """A tcp:// endpoint with all of its CURVE key files or none; beyond the loopback interface,
+    all."""
+    from station.runtime.sockets import EndpointError, is_local
+
+    if not endpoint.startswith("tcp://"):
+        raise ValueError(f"{key}: {endpoint!r} is not a tcp:// endpoint")
+    try:
+        local = is_local(endpoint)
+    except EndpointError as exc:
+        raise ValueError(f"{key}: {exc}") from None
+    missing = [name for name, value in keys.items() if value is None]
+    if missing and len(missing) < len(keys):
+        raise ValueError(f"{missing[0]} is required with the other CURVE key file")
+    if missing and not local:
+        raise ValueError(f"{missing[0]} is required: {endpoint} is beyond the loopback "
+                         "interface, so it needs CURVE keys")
+
+
+class DispatcherConfig(_Section):
+    """Workers on other machines: the dispatcher also answers them on a tcp endpoint, with
+    CURVE encryption and only the clients whose public keys are in ``curve_clients_dir``."""
+
+    bind: str  # e.g. tcp://0.0.0.0:5570
+    curve_secret_file: Path | None = None  # the station's secret certificate
+    curve_clients_dir: Path | None = None  # public certificates of the authorised workers
+
+    @model_validator(mode="after")
+    def _keys(self) -> DispatcherConfig:
+        _tcp_with_keys(self.bind, {"dispatcher.curve_secret_file": self.curve_secret_file,
+                                   "dispatcher.curve_clients_dir": self.curve_clients_dir},
+                       "dispatcher.bind")
+        return self
+
+
+class RemoteConfig(_Section):
+    """This machine only processes: its workers take jobs from a station's dispatcher, fetch
+    the bundles and send the restorations back for delivery."""
+
+    dispatcher: str  # e.g. tcp://station.lab:5570
+    curve_secret_file: Path | None = None  # this worker machine's secret certificate
+    curve_server_public_file: Path | None = None  # the station's public certificate
+
+    @model_validator(mode="after")
+    def _keys(self) -> RemoteConfig:
+        _tcp_with_keys(self.dispatcher,
+                       {"remote.curve_secret_file": self.curve_secret_file,
+                        "remote.curve_server_public_file": self.curve_server_public_file},
+                       "remote.dispatcher")
+        return self
+
+
+class StationConfig(_Section):
+    """The whole file."""
+
+    calibration: Path | None = None  # calibration.json with left, right and still
+    video: dict[str, VideoConfig] = Field(default_factory=dict)
+    still: StillConfig = StillConfig(transport="sim")
+    pantilt: PanTiltConfig = PanTiltConfig()
+    sweep: SweepConfig = SweepConfig()
+    sim: SimConfig | None = None
+    workers: int = Field(1, ge=0, le=16)  # 0 only with [dispatcher]: remote workers only
+    watch: Path | None = None  # the archivists' watch folder; default HOME/watch
+    job_lease_s: float = Field(30.0, gt=0)  # a worker silent this long loses its job
+    dispatcher: DispatcherConfig | None = None
+    remote: RemoteConfig | None = None
+
+    @model_validator(mode="after")
+    def _complete(self) -> StationConfig:
+        if self.remote is not None:
+            return self  # a processing machine: no rig of its own
+        if self.workers == 0 and self.dispatcher is None:
+            raise ValueError("workers: 0 leaves nothing to process scans without [dispatcher]")
+        missing = [name for name in VIDEO_NAMES if name not in self.video]
+        if missing:
+            raise ValueError(f"video.{missing[0]} is required")
+        extra = sorted(set(self.video) - set(VIDEO_NAMES))
+        if extra:
+            raise ValueError(f"video.{extra[0]}: only video.left and video.right exist")
+        simulated = [f"video.{n}" for n, v in self.video.items() if v.source == "sim"]
+        if self.still.transport == "sim":
+            simulated.append("still")
+        if simulated and self.sim is None:
+            raise ValueError(f"{simulated[0]} is simulated but there is no [sim] section")
+        if self.sim is None and not self.pantilt.port:
+            raise ValueError("pantilt.port is required for a real rig")
+        if self.sim is None and self.calibration is None:
+            raise ValueError("calibration is required for a real rig")
+        return self
+
+
+DEFAULT_SCENE = "map-folds"  # what the embedded default rig scans: a folded map
+
+
+def simulated_config(scene: str = DEFAULT_SCENE, time_scale: float = 1.0,
+                     **sweep: object) -> StationConfig:
+    """A configuration whose every device is simulated."""
+    return StationConfig(video={n: VideoConfig(source="sim") for n in VIDEO_NAMES},
+                         still=StillConfig(transport="sim"),
+                         sweep=SweepConfig(**sweep),
+                         sim=SimConfig(scene=scene, time_scale=time_scale))
+
+
+def simulated_rig_toml(scene: str, *, stripes: int, time_scale: float = 1.0,
+                       still_size: tuple[int, int] = (768, 512), backgrounds: int = 4,
+                       still_latency_s: float = 0.5, mode: str = "continuous",
+                       top_level: str = "") -> str:
+    """A station.toml whose rig is the simulator scanning ``scene``; ``top_level`` holds extra
+    top-level keys (e.g. ``workers = 2``)."""
+    return f"""{top_level}
+[sim]
+scene = "{scene}"
+time_scale = {time_scale}
+still_size = [{still_size[0]}, {still_size[1]}]
+still_latency_s = {still_latency_s}
+
+[video.left]
+source = "sim"
+
+[video.right]
+source = "sim"
+
+[still]
+transport = "sim"
+
+[sweep]
+mode = "{mode}"
+stripes = {stripes}
+backgrounds = {backgrounds}
+"""
+
+
+def load_config(path: Path) -> StationConfig:
+    """Read and validate a station TOML file; InputError names the file and key."""
+    path = Path(path)
+    try:
+        document = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(path, "missing") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(path, f"unreadable: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(path, f"malformed TOML: {exc}") from None
+    try:
+        config = StationConfig.model_validate(document)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(p) for p in first["loc"] if not str(p).startswith("function-"))
+        message = first["msg"].removeprefix("Value error, ")
+        if first["type"] != "value_error" and not isinstance(first.get("input"), dict):
+            message = f"{first.get('input')!r}: {message}"  # the value, then what is allowed
+        raise InputError(path, f"{where}: {message}" if where else message) from None
+    return _relative_to(config, path.parent)
+
+
+def _relative_to(section: Section, folder: Path) -> Section:
+    """``section`` with its relative Path values (in sub-sections too) made relative to
+    ``folder``, the configuration file's."""
+    update: dict[str, object] = {}
+    for key, value in section:
+        if isinstance(value, Path) and not value.is_absolute():
+            update[key] = folder / value
+        elif isinstance(value, BaseModel):
+            update[key] = _relative_to(value, folder)
+    return section.model_copy(update=update)
+
+
+def config_or_default(path: Path | None) -> StationConfig:
+    """The file's configuration, else the embedded default: the simulated rig."""
+    return simulated_config() if path is None else load_config(path)

@@ -1,0 +1,343 @@
+"""ZeroMQ sockets of the station, with the safety rules of the messaging design.
+
+- Endpoints are ``ipc://`` paths under the station's runtime directory or ``tcp://`` on the
+  loopback interface. Binding to any other interface requires CURVE keys: the server
+  authenticates clients against a directory of their public keys (``zmq.auth``) and refuses
+  everyone else.
+- Control is request/reply with a timeout and retries: the client's REQ socket is relaxed and
+  correlated, so a lost reply never leaves it stuck, and a driver that does not answer raises
+  ``PeerTimeoutError`` naming the endpoint.
+- Frames the reconstruction needs go PUSH -> PULL, which blocks the sender rather than dropping
+  when the receiver is slow; status and heartbeats go PUB -> SUB, where dropping is harmless.
+- Every receiver validates what it gets (station.runtime.messages); a malformed message is
+  logged and dropped.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import logging
+import os
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlparse
+
+import zmq
+import zmq.auth
+from zmq.auth.thread import ThreadAuthenticator
+
+from processing.errors import StationError
+from station.runtime.messages import (
+    Event,
+    FrameHeader,
+    Heartbeat,
+    MessageError,
+    ProcessState,
+    Reply,
+    Request,
+    Sequencer,
+    decode,
+    encode,
+)
+
+log = logging.getLogger(__name__)
+HEARTBEAT_PERIOD_S = 0.5
+SILENT_AFTER_S = 2.0
+LINGER_MS = 200
+
+
+class EndpointError(StationError, ValueError):
+    """An endpoint that may not be used as configured; the text names it."""
+
+
+class PeerTimeoutError(StationError, TimeoutError):
+    """A peer that did not answer a request in time."""
+
+
+class RemoteError(StationError, RuntimeError):
+    """A peer that answered a request with an error."""
+
+
+@dataclass(frozen=True)
+class CurveKeys:
+    """CURVE key files: this side's secret certificate (``*.key_secret``), and either the
+    server's public certificate (clients) or the directory of authorised client public
+    certificates (servers)."""
+
+    secret_file: Path
+    server_public_file: Path | None = None
+    clients_dir: Path | None = None
+
+
+def is_local(endpoint: str) -> bool:
+    """True for ipc:// and inproc:// endpoints and tcp:// on a loopback address."""
+    parsed = urlparse(endpoint)
+    if parsed.scheme in ("ipc", "inproc"):
+        return True
+    if parsed.scheme != "tcp" or not parsed.hostname:
+        raise EndpointError(f"{endpoint}: not an ipc://, inproc:// or tcp:// endpoint")
+    if parsed.hostname == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(parsed.hostname).is_loopback
+    except ValueError:
+        return False  # an interface name or host name: not provably local
+
+
+def _apply_curve(context: zmq.Context, socket: zmq.Socket, keys: CurveKeys, server: bool
+                 ) -> ThreadAuthenticator | None:
+    public, secret = zmq.auth.load_certificate(str(keys.secret_file))
+    if secret is None:
+        raise EndpointError(f"{keys.secret_file}: not a secret CURVE certificate")
+    socket.curve_publickey = public
+    socket.curve_secretkey = secret
+    if not server:
+        if keys.server_public_file is None:
+            raise EndpointError("CURVE client needs the server's public certificate")
+        socket.curve_serverkey = zmq.auth.load_certificate(str(keys.server_public_file))[0]
+        return None
+    if keys.clients_dir is None:
+        raise EndpointError("CURVE server needs the directory of authorised client keys")
+    authenticator = ThreadAuthenticator(context)
+    authenticator.start()
+    authenticator.configure_curve(domain="*", location=str(keys.clients_dir))
+    socket.curve_server = True
+    return authenticator
+
+
+def open_socket(context: zmq.Context, kind: int, endpoint: str, *, bind: bool,
+                curve: CurveKeys | None = None) -> zmq.Socket:
+    """A socket bound or connected to ``endpoint``; a non-local bind without ``curve`` keys
+    raises EndpointError. ipc:// directories are created (mode 0700)."""
+    if bind and not is_local(endpoint) and curve is None:
+        raise EndpointError(f"{endpoint}: binding beyond the loopback interface needs CURVE "
+                            "keys (curve_secret_file and curve_clients_dir)")
+    socket = context.socket(kind)
+    socket.linger = LINGER_MS
+    try:
+        if curve is not None:
+            authenticator = _apply_curve(context, socket, curve, server=bind)
+            if authenticator is not None:
+                _AUTHENTICATORS[id(socket)] = authenticator
+        if endpoint.startswith("ipc://"):
+            Path(endpoint[len("ipc://"):]).parent.mkdir(mode=0o700, parents=True,
+                                                         exist_ok=True)
+        (socket.bind if bind else socket.connect)(endpoint)
+    except zmq.ZMQError as exc:
+        close_socket(socket)
+        raise EndpointError(f"{endpoint}: {exc}") from None
+    except BaseException:
+        close_socket(socket)
+        raise
+    return socket
+
+
+_AUTHENTICATORS: dict[int, ThreadAuthenticator] = {}  # CURVE servers' ZAP threads, by socket
+
+
+def close_socket(socket: zmq.Socket) -> None:
+    """Close ``socket`` and stop its CURVE authenticator, if any."""
+    authenticator = _AUTHENTICATORS.pop(id(socket), None)
+    socket.close()
+    if authenticator is not None:
+        authenticator.stop()
+
+
+def receive(socket: zmq.Socket) -> tuple[Any, memoryview | None] | None:
+    """The next message of ``socket`` (ready to read), or None if it was malformed (logged)."""
+    parts = socket.recv_multipart(copy=False)
+    try:
+        return decode(parts)
+    except MessageError as exc:
+        log.warning("dropped a malformed message: %s", exc)
+        return None
+
+
+class RequestClient:
+    """Request/reply client with a timeout and retries per request."""
+
+    def __init__(self, context: zmq.Context, endpoint: str, source: str, *,
+                 timeout_s: float = 2.0, retries: int = 2, curve: CurveKeys | None = None):
+        self.endpoint = endpoint
+        self.source = source
+        self.timeout_s = timeout_s
+        self.retries = retries
+        self._sequence = Sequencer()
+        self._socket = open_socket(context, zmq.REQ, endpoint, bind=False, curve=curve)
+        self._socket.setsockopt(zmq.REQ_RELAXED, 1)
+        self._socket.setsockopt(zmq.REQ_CORRELATE, 1)
+
+    def call(self, op: str, timeout_s: float | None = None, payload: Any = None, **args: Any
+             ) -> tuple[Reply, memoryview | None]:
+        """Send request ``op`` (with a raw ``payload`` if given) and wait for its reply; raises
+        PeerTimeoutError after the retries and RemoteError if the peer answers with an error."""
+        timeout = self.timeout_s if timeout_s is None else timeout_s
+        size = 0 if payload is None else memoryview(payload).nbytes
+        for _ in range(self.retries + 1):
+            request = Request(source=self.source, seq=self._sequence(), op=op, args=args,
+                              payload_bytes=size)
+            self._socket.send_multipart(encode(request, payload), copy=False)
+            deadline = time.monotonic() + timeout
+            while (left := deadline - time.monotonic()) > 0:
+                if not self._socket.poll(int(left * 1000) + 1):
+                    break
+                received = receive(self._socket)
+                if received is None:
+                    continue
+                reply, payload = received
+                if isinstance(reply, Reply) and reply.request_seq == request.seq:
+                    if not reply.ok:
+                        raise RemoteError(f"{self.endpoint}: {op} failed: {reply.error}")
+                    return reply, payload
+        raise PeerTimeoutError(f"{self.endpoint}: no reply to {op} within {timeout:g} s "
+                          f"({self.retries + 1} attempts)")
+
+    def close(self) -> None:
+        close_socket(self._socket)
+
+
+Handler = Callable[..., tuple[dict[str, Any], Any] | dict[str, Any]]
+
+
+class ControlServer:
+    """Answers requests by calling ``handlers[op](**args)`` (with ``payload=`` the request's
+    raw buffer, if it has one), which return a result dict or (result dict, payload).
+    Handler exceptions become error replies with their message."""
+
+    def __init__(self, context: zmq.Context, endpoint: str, source: str,
+                 handlers: dict[str, Handler], curve: CurveKeys | None = None):
+        self.source = source
+        self.handlers = handlers
+        self._sequence = Sequencer()
+        self.socket = open_socket(context, zmq.REP, endpoint, bind=True, curve=curve)
+
+    def serve_one(self, timeout_s: float) -> bool:
+        """Handle at most one request arriving within ``timeout_s``; True if one was handled."""
+        if not self.socket.poll(int(timeout_s * 1000)):
+            return False
+        received = receive(self.socket)
+        if received is None or not isinstance(received[0], Request):
+            self._reply(0, ok=False, error="malformed or unexpected message")
+            return True
+        request, payload = received
+        handler = self.handlers.get(request.op)
+        if handler is None:
+            self._reply(request.seq, ok=False, error=f"unknown operation {request.op!r}")
+            return True
+        try:
+            outcome = handler(**request.args) if payload is None else \
+                handler(**request.args, payload=payload)
+        except Exception as exc:  # the error goes back to the caller, the server carries on
+            log.warning("%s: %s failed: %s", self.source, request.op, exc)
+            self._reply(request.seq, ok=False, error=str(exc) or type(exc).__name__)
+            return True
+        result, payload = outcome if isinstance(outcome, tuple) else (outcome, None)
+        self._reply(request.seq, ok=True, result=result, payload=payload)
+        return True
+
+    def _reply(self, request_seq: int, *, ok: bool, result: dict[str, Any] | None = None,
+               error: str | None = None, payload: Any = None) -> None:
+        size = 0 if payload is None else memoryview(payload).nbytes
+        reply = Reply(source=self.source, seq=self._sequence(), request_seq=request_seq,
+                      ok=ok, result=result or {}, error=error, payload_bytes=size)
+        self.socket.send_multipart(encode(reply, payload), copy=False)
+
+    def close(self) -> None:
+        close_socket(self.socket)
+
+
+class StatusPublisher:
+    """Publishes heartbeats and events on a PUB socket; safe to use from several threads.
+
+    ``start_heartbeats`` sends one every HEARTBEAT_PERIOD_S from a thread for as long as
+    ``alive()`` is true, so a handler that blocks for a while does not make the process look
+    silent, while a process whose main loop hangs does go silent.
+    """
+
+    def __init__(self, context: zmq.Context, endpoint: str, source: str,
+                 curve: CurveKeys | None = None):
+        self.source = source
+        self.state: ProcessState = "starting"
+        self.detail: dict[str, Any] = {}
+        self._sequence = Sequencer()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.socket = open_socket(context, zmq.PUB, endpoint, bind=True, curve=curve)
+
+    def heartbeat(self) -> None:
+        with self._lock:
+            message = Heartbeat(source=self.source, seq=self._sequence(), state=self.state,
+                                pid=os.getpid(), detail=dict(self.detail))
+            self.socket.send_multipart(encode(message))
+
+    def event(self, name: str, **data: Any) -> None:
+        with self._lock:
+            self.socket.send_multipart(encode(Event(source=self.source, seq=self._sequence(),
+                                                    name=name, data=data)))
+
+    def start_heartbeats(self, alive: Callable[[], bool] = lambda: True) -> None:
+        def beat() -> None:
+            while not self._stop.wait(HEARTBEAT_PERIOD_S):
+                if alive():
+                    self.heartbeat()
+        self._thread = threading.Thread(target=beat, name=f"{self.source} heartbeat",
+                                        daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+        with self._lock:
+            close_socket(self.socket)
+
+
+class StatusMonitor:
+    """Subscribes to status publishers and tracks when each source was last heard."""
+
+    def __init__(self, context: zmq.Context, endpoints: list[str],
+                 curve: CurveKeys | None = None):
+        self.socket = context.socket(zmq.SUB)
+        self.socket.linger = 0
+        if curve is not None:
+            _apply_curve(context, self.socket, curve, server=False)
+        self.socket.setsockopt(zmq.SUBSCRIBE, b"")
+        for endpoint in endpoints:
+            self.socket.connect(endpoint)
+        self.last_seen: dict[str, float] = {}
+        self.heartbeats: dict[str, Heartbeat] = {}
+        self.events: list[Event] = []
+
+    def poll(self, timeout_s: float = 0.0) -> None:
+        """Take in every message that arrives within ``timeout_s`` (at least what is queued)."""
+        deadline = time.monotonic() + timeout_s
+        while self.socket.poll(max(int((deadline - time.monotonic()) * 1000), 0)):
+            received = receive(self.socket)
+            if received is None:
+                continue
+            message = received[0]
+            self.last_seen[message.source] = time.monotonic()
+            if isinstance(message, Heartbeat):
+                self.heartbeats[message.source] = message
+            elif isinstance(message, Event):
+                self.events.append(message)
+
+    def silent(self, sources: list[str], after_s: float = SILENT_AFTER_S,
+               since: float | None = None) -> list[str]:
+        """Sources not heard for ``after_s`` (counting from ``since`` for never-heard ones)."""
+        now = time.monotonic()
+        start = now if since is None else since
+        return [s for s in sources if now - self.last_seen.get(s, start) > after_s]
+
+    def close(self) -> None:
+        self.socket.close()
+
+
+def push_frame(socket: zmq.Socket, header: FrameHeader, frame: Any) -> None:
+    """Send one frame on a PUSH socket (blocks while the receiver's queue is full)."""
+    socket.send_multipart(encode(header, frame), copy=False)

@@ -1,0 +1,374 @@
+"""The sweep orchestrator's executor: runs a plan against the driver processes (paper Sec. 3).
+
+Frames from both video drivers arrive on one PULL socket; each camera's frames are paired by
+timestamp (hardware-synchronised cameras expose together, so a pair is two frames less than
+half a period apart). A frame counts as lit if it was exposed at least one period after the
+pan/tilt driver confirmed the laser on, and as background if exposed a period after it was
+confirmed off. Background pairs are averaged; each lit pair is background-subtracted, its
+stripe found and triangulated at once (processing.stripe_stereo) and the cloud smoothed as the
+stripes come (processing.streaming_smoothing), so frames are never held, memory stays bounded
+however long the sweep, and little is left to do when it ends. Sequence gaps and frames the
+cameras dropped are counted, not hidden.
+
+The laser is leased and renewed while it is on, and switched off in a ``finally`` on every way
+out: completion, an error, an abort (``stop``), or a driver that falls silent.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import zmq
+
+from processing.camera import Camera
+from processing.streaming_smoothing import StreamingSmoother
+from processing.stripe_peaks import DEFAULT_PEAKS, PeakOptions
+from processing.stripe_stereo import (
+    DEFAULT_STEREO,
+    StereoOptions,
+    StripeCloud,
+    stripe_frame_points,
+)
+from station.runtime.messages import FrameHeader, GapDetector, frame_array
+from station.runtime.sockets import RequestClient, StatusMonitor, receive
+from station.sweep.errors import SweepError
+from station.sweep.plan import (
+    AwaitArrival,
+    CaptureStill,
+    Checkpoint,
+    GrabBackground,
+    GrabStripe,
+    Laser,
+    Move,
+    RefillGaps,
+    Settle,
+    Speed,
+    Step,
+    StreamStripes,
+    stripe_at,
+)
+
+log = logging.getLogger(__name__)
+LEASE_S = 3.0
+POSITION_POLL_S = 0.1
+FRAME_WAIT_S = 5.0
+SIDES = ("left", "right")
+
+
+@dataclass
+class RigClients:
+    """Connections to the driver processes."""
+
+    pantilt: RequestClient
+    cameras: dict[str, RequestClient]  # "left", "right"
+    still: RequestClient
+    frames: zmq.Socket  # PULL connected to both video drivers' frames endpoints
+    monitor: StatusMonitor
+    drivers: list[str]  # process names whose heartbeats must keep coming
+
+
+@dataclass
+class SweepStats:
+    pairs: int = 0
+    background_pairs: int = 0
+    frames_received: int = 0
+    frames_unpaired: int = 0
+    sequence_gaps: int = 0
+    device_drops: int = 0
+    refilled: int = 0  # pairs taken afterwards for frame slots the stream missed
+    seconds: float = 0.0
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(vars(self))
+
+
+@dataclass
+class SweepResult:
+    cloud: StripeCloud  # as triangulated
+    smoothed: np.ndarray  # the cloud's points smoothed (processing.cloud_smoothing)
+    still: bytes
+    still_filename: str
+    stats: SweepStats
+
+
+@dataclass
+class _Pair:
+    left: np.ndarray
+    right: np.ndarray
+    timestamp: float
+
+
+@dataclass
+class _Intake:
+    """Frame pairing by timestamp and lit/background classification."""
+
+    fps: float
+    gaps: GapDetector = field(default_factory=GapDetector)
+    waiting: dict[str, deque[tuple[FrameHeader, np.ndarray]]] = field(
+        default_factory=lambda: {side: deque(maxlen=8) for side in SIDES})
+
+    def add(self, header: FrameHeader, frame: np.ndarray, stats: SweepStats) -> _Pair | None:
+        stats.frames_received += 1
+        stats.sequence_gaps += self.gaps.check(header.source, header.seq)
+        stats.device_drops += header.dropped
+        if header.camera not in self.waiting:
+            return None
+        other = self.waiting["right" if header.camera == "left" else "left"]
+        half = 0.5 / self.fps
+        while other:
+            candidate, candidate_frame = other[0]
+            if abs(candidate.timestamp - header.timestamp) < half:
+                other.popleft()
+                frames = {header.camera: frame, candidate.camera: candidate_frame}
+                return _Pair(frames["left"], frames["right"],
+                             max(header.timestamp, candidate.timestamp))
+            if candidate.timestamp < header.timestamp:
+                other.popleft()  # its partner never came
+                stats.frames_unpaired += 1
+                continue
+            break
+        self.waiting[header.camera].append((header, frame))
+        return None
+
+
+def missed_slot_tilts(pair_times: list[float], positions: list[tuple[float, float]],
+                      fps: float) -> list[float]:
+    """Tilts (deg) of the frame slots between streamed pairs that brought no pair: where two
+    consecutive pairs are more than 1.5 periods apart, each slot between them, its tilt
+    interpolated from the unit's (time, tilt) positions."""
+    if len(positions) < 2 or len(pair_times) < 2:
+        return []
+    times = np.sort(np.asarray(pair_times))
+    period = 1.0 / fps
+    missed = [t + k * period for t, gap in zip(times[:-1], np.diff(times), strict=True)
+              if gap > 1.5 * period for k in range(1, round(gap / period))]
+    known = np.asarray(sorted(positions))
+    return [float(tilt) for tilt in np.interp(missed, known[:, 0], known[:, 1])]
+
+
+class SweepRun:
+    """Executes sweep plans on ``rig`` with the calibrated video pair ``cameras``."""
+
+    def __init__(self, rig: RigClients, cameras: tuple[Camera, Camera], fps: float,
+                 peaks: PeakOptions = DEFAULT_PEAKS, stereo: StereoOptions = DEFAULT_STEREO,
+                 progress: Callable[[dict[str, Any]], None] | None = None,
+                 pair_sink: Callable[[str, np.ndarray, np.ndarray], None] | None = None):
+        self.rig = rig
+        self.cameras = cameras
+        self.fps = fps
+        self.peaks = peaks
+        self.stereo = stereo
+        self.progress = progress or (lambda _: None)
+        self.pair_sink = pair_sink  # ("background" | "stripe", left, right): recordings
+        self.abort = threading.Event()
+        self.resume = threading.Event()
+        self.resume.set()
+        self._laser_on_at: float | None = None
+        self._laser_off_at: float | None = None
+        self._lease_renewed = 0.0
+        self._background: tuple[np.ndarray, np.ndarray] | None = None
+        self._smoother = StreamingSmoother()
+        self._points = 0
+        self._stripes_found = 0  # pairs whose stripe gave points
+        self._stream_times: list[float] = []  # exposure times of the stripe pairs processed
+        self._positions: list[tuple[float, float]] = []  # (time, tilt) while streaming
+        self._started = time.monotonic()
+
+    def execute(self, plan: Iterable[Step]) -> SweepResult:
+        """Run ``plan``; the laser is off afterwards whatever happened."""
+        stats = SweepStats()
+        intake = _Intake(self.fps)
+        still: tuple[bytes, str] | None = None
+        self._started = time.monotonic()
+        try:
+            for name in SIDES:
+                self.rig.cameras[name].call("start")
+            for step in plan:
+                self._check(stats)
+                if isinstance(step, CaptureStill):
+                    still = self._capture_still()
+                else:
+                    self._run_step(step, intake, stats)
+        finally:
+            self._laser_off_safely()
+            silent = set(self.rig.monitor.silent(self.rig.drivers, since=self._started))
+            for name in SIDES:
+                if f"driver-{name}" in silent:
+                    continue
+                try:
+                    self.rig.cameras[name].call("stop", timeout_s=1.0)
+                except Exception as exc:  # the sweep's own error matters more
+                    log.warning("could not stop the %s camera: %s", name, exc)
+        if still is None:
+            raise SweepError("the plan ended without capturing the still image")
+        stats.seconds = time.monotonic() - self._started
+        points, weights, smoothed = self._smoother.finish()
+        return SweepResult(StripeCloud(points, weights), smoothed, still[0], still[1], stats)
+
+    def _check(self, stats: SweepStats) -> None:
+        if self.abort.is_set():
+            raise SweepError("sweep aborted")
+        self.rig.monitor.poll(0.0)
+        silent = self.rig.monitor.silent(self.rig.drivers, since=self._started)
+        if silent:
+            raise SweepError(f"{silent[0]} went silent (no heartbeat for 2 s)")
+        if self._laser_on_at is not None and time.monotonic() - self._lease_renewed > LEASE_S / 3:
+            self._switch_laser(True)
+
+    def _run_step(self, step: Step, intake: _Intake, stats: SweepStats) -> None:
+        if isinstance(step, Laser):
+            self._switch_laser(step.on)
+        elif isinstance(step, Speed):
+            self.rig.pantilt.call("speed", pan_deg_s=step.pan_deg_s, tilt_deg_s=step.tilt_deg_s)
+        elif isinstance(step, Move):
+            self.rig.pantilt.call("move", pan_deg=step.pan_deg, tilt_deg=step.tilt_deg)
+        elif isinstance(step, AwaitArrival):
+            self._await_arrival(intake, stats, process=False)
+        elif isinstance(step, Settle):
+            self._drain_until(time.monotonic() + step.seconds, intake, stats)
+        elif isinstance(step, GrabBackground):
+            self._grab_background(step.pairs, intake, stats)
+        elif isinstance(step, GrabStripe):
+            self._process(self._next_pair(time.monotonic(), intake, stats), stats)
+        elif isinstance(step, StreamStripes):
+            self._await_arrival(intake, stats, process=True, expected=step.expected_frames)
+        elif isinstance(step, RefillGaps):
+            for tilt in missed_slot_tilts(self._stream_times, self._positions, self.fps):
+                for sub_step in stripe_at(step.pan_deg, tilt, step.settle_s):
+                    self._check(stats)
+                    self._run_step(sub_step, intake, stats)
+                stats.refilled += 1
+        elif isinstance(step, Checkpoint):
+            self.progress({"checkpoint": step.label, **self._progress(stats)})
+            while not self.resume.wait(0.1):
+                self._drain_until(time.monotonic() + 0.1, intake, stats)
+                self._check(stats)
+
+    def _switch_laser(self, on: bool) -> None:
+        reply, _ = self.rig.pantilt.call("laser", on=on, lease_s=LEASE_S)
+        confirmed = float(reply.result.get("time", time.monotonic()))
+        if on:
+            if self._laser_on_at is None:
+                self._laser_on_at = confirmed
+            self._lease_renewed = time.monotonic()
+        else:
+            self._laser_on_at = None
+            self._laser_off_at = confirmed
+
+    def _laser_off_safely(self) -> None:
+        for attempt in range(3):
+            try:
+                self._switch_laser(False)
+                return
+            except Exception as exc:  # keep trying; the driver's lease is the last resort
+                log.error("laser off failed (attempt %d): %s", attempt + 1, exc)
+        self._laser_on_at = None
+
+    def _frames(self, timeout_s: float, intake: _Intake, stats: SweepStats) -> _Pair | None:
+        """The next complete pair arriving within ``timeout_s``, or None."""
+        if not self.rig.frames.poll(int(timeout_s * 1000)):
+            return None
+        received = receive(self.rig.frames)
+        if received is None or not isinstance(received[0], FrameHeader):
+            return None
+        header, payload = received
+        return intake.add(header, frame_array(header, payload), stats)
+
+    def _drain_until(self, deadline: float, intake: _Intake, stats: SweepStats) -> None:
+        while (left := deadline - time.monotonic()) > 0:
+            self._frames(min(left, 0.05), intake, stats)
+
+    def _next_pair(self, after: float, intake: _Intake, stats: SweepStats) -> _Pair:
+        """The first pair exposed a frame period after monotonic time ``after``."""
+        deadline = time.monotonic() + FRAME_WAIT_S
+        while time.monotonic() < deadline:
+            self._check(stats)
+            pair = self._frames(0.1, intake, stats)
+            if pair is not None and pair.timestamp > after + 1.0 / self.fps:
+                return pair
+        raise SweepError(f"no stereo pair arrived within {FRAME_WAIT_S:g} s")
+
+    def _grab_background(self, pairs: int, intake: _Intake, stats: SweepStats) -> None:
+        if self._laser_on_at is not None or self._laser_off_at is None:
+            raise SweepError("background pairs need the laser confirmed off")
+        total = [None, None]
+        for _ in range(pairs):
+            pair = self._next_pair(self._laser_off_at, intake, stats)
+            for i, frame in enumerate((pair.left, pair.right)):
+                total[i] = frame.astype(np.float32) if total[i] is None else total[i] + frame
+            if self.pair_sink is not None:
+                self.pair_sink("background", pair.left, pair.right)
+            stats.background_pairs += 1
+        self._background = (total[0] / pairs, total[1] / pairs)
+
+    def _process(self, pair: _Pair, stats: SweepStats) -> None:
+        if self._background is None:
+            raise SweepError("stripe pairs need background pairs first")
+        if self._laser_on_at is None or pair.timestamp < self._laser_on_at + 1.0 / self.fps:
+            return  # exposed before the laser was surely on
+        cloud = stripe_frame_points(self.cameras[0], self.cameras[1], pair.left,
+                                    self._background[0], pair.right, self._background[1],
+                                    self.peaks, self.stereo)
+        if self.pair_sink is not None:
+            self.pair_sink("stripe", pair.left, pair.right)
+        self._smoother.add(cloud.points, cloud.weights)
+        self._points += len(cloud)
+        self._stripes_found += bool(len(cloud))
+        self._stream_times.append(pair.timestamp)
+        stats.pairs += 1
+
+    def _await_arrival(self, intake: _Intake, stats: SweepStats, *, process: bool,
+                       expected: int = 0) -> None:
+        """Wait until the unit stops, taking in frames (and triangulating if ``process``);
+        pairs exposed before it stopped but still queued are processed before returning."""
+        next_poll = 0.0
+        while True:
+            self._check(stats)
+            now = time.monotonic()
+            if now >= next_poll:
+                reply, _ = self.rig.pantilt.call("position")
+                if process and "tilt_deg" in reply.result:
+                    self._positions.append((time.monotonic(), float(reply.result["tilt_deg"])))
+                if not reply.result["moving"]:
+                    if process:
+                        self._process_queued(time.monotonic(), intake, stats)
+                    return
+                next_poll = now + POSITION_POLL_S
+                if process and stats.pairs and stats.pairs % 30 == 0:
+                    self.progress(self._progress(stats, expected))
+            pair = self._frames(0.02, intake, stats)
+            if pair is not None and process:
+                self._process(pair, stats)
+
+    def _process_queued(self, until: float, intake: _Intake, stats: SweepStats) -> None:
+        """Process the pairs exposed up to monotonic time ``until`` that are still queued."""
+        deadline = time.monotonic() + FRAME_WAIT_S
+        while time.monotonic() < deadline:
+            self._check(stats)  # an abort or a silent driver ends it; the lease is renewed
+            pair = self._frames(0.1, intake, stats)
+            if pair is not None and pair.timestamp > until:
+                return
+            if pair is not None:
+                self._process(pair, stats)
+                deadline = time.monotonic() + FRAME_WAIT_S
+
+    def _capture_still(self) -> tuple[bytes, str]:
+        reply, payload = self.rig.still.call("capture", timeout_s=60.0)
+        if payload is None:
+            raise SweepError("the still camera returned no image")
+        return bytes(payload), str(reply.result.get("filename", "still.png"))
+
+    def _progress(self, stats: SweepStats, expected: int = 0) -> dict[str, Any]:
+        elapsed = time.monotonic() - self._started
+        done = stats.pairs / expected if expected else None
+        eta = elapsed * (1.0 - done) / done if done else None
+        return {"points": self._points, "pairs": stats.pairs, "fraction": done,
+                "coverage": self._stripes_found / stats.pairs if stats.pairs else None,
+                "eta_s": eta, "elapsed_s": elapsed}

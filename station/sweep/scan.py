@@ -1,0 +1,187 @@
+"""One scan's sweep: the orchestrator's work, and `station sweep` run once in the foreground.
+
+It connects to the running driver processes (``driver-left``, ``driver-right``,
+``driver-still``, ``driver-pantilt``), executes the configured sweep plan with live stripe
+triangulation, and writes a scan bundle: the smoothed cloud coloured from the still image, the
+still image, calibration.json and scan.json. ``--dry-run`` lists the plan's steps instead.
+Progress events go out on ``orchestrator.status``, and a ``swept`` event when the sweep has
+ended (laser off, still captured).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import uuid
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import zmq
+
+from calibration.calibration_file import load_calibration
+from processing.camera import Camera
+from processing.errors import InputError
+from processing.json_input import read_json_file
+from processing.point_colours import point_colours
+from station.formats.scan_bundle_writer import scan_document, write_scan_bundle
+from station.formats.sweep_recorder import SweepRecorder
+from station.runtime.config import StationConfig, config_or_default
+from station.runtime.home import DRIVERS, RIG_FORMAT, StationHome
+from station.runtime.sockets import RequestClient, StatusMonitor, StatusPublisher, open_socket
+from station.sweep.plan import describe, sweep_plan
+from station.sweep.run import RigClients, SweepRun
+
+PNG_MAGIC = b"\x89PNG"
+TRUTHS_WAIT_S = 30.0  # how long a sweep waits for a starting simulated rig's truths
+
+
+def _published(path: Path, clock: Callable[[], float], wait_s: float) -> Path:
+    """``path`` once the running simulated rig has published it, waiting up to ``wait_s``."""
+    deadline = clock() + wait_s
+    while not path.exists():
+        if clock() > deadline:
+            raise InputError(path, "not published: is the simulated rig running "
+                                   "(`station up`, or `station sim-rig`)?")
+        time.sleep(0.05)
+    return path
+
+
+def rig_cameras(config: StationConfig, home: StationHome, wait_s: float = TRUTHS_WAIT_S,
+                clock: Callable[[], float] = time.monotonic) -> dict[str, Camera]:
+    """left, right and still cameras: the configured calibration file, else the one the
+    running simulated rig publishes."""
+    path = config.calibration
+    if path is None:
+        _published(home.sim_rig.truths, clock, wait_s)  # written after the calibration
+        path = home.sim_rig.calibration
+    return load_calibration(path, required=("left", "right", "still"))
+
+
+def tilt_range(config: StationConfig, home: StationHome, wait_s: float = TRUTHS_WAIT_S,
+               clock: Callable[[], float] = time.monotonic) -> tuple[float, float]:
+    """The configured tilt range (degrees), else the one the running simulated rig publishes
+    (the tilts whose laser planes cross its page)."""
+    sweep = config.sweep
+    if sweep.tilt_start_deg is not None and sweep.tilt_end_deg is not None:
+        return sweep.tilt_start_deg, sweep.tilt_end_deg
+    if config.sim is None:
+        raise InputError("sweep.tilt_start_deg", "is required for a real rig")
+    path = _published(home.sim_rig.truths, clock, wait_s)
+    document = read_json_file(path)
+    if document.get("format") != RIG_FORMAT:
+        raise InputError(path, f"format is not {RIG_FORMAT}")
+    low, high = document["tilt_range_deg"]
+    return float(low), float(high)
+
+
+def connect(context: zmq.Context, home: StationHome) -> RigClients:
+    frames = open_socket(context, zmq.PULL, home.endpoint("driver-left", "frames"), bind=False)
+    frames.connect(home.endpoint("driver-right", "frames"))
+    frames.rcvhwm = 600
+
+    def client(name: str) -> RequestClient:
+        return RequestClient(context, home.endpoint(name, "control"), "orchestrator")
+
+    return RigClients(pantilt=client("driver-pantilt"),
+                      cameras={"left": client("driver-left"), "right": client("driver-right")},
+                      still=client("driver-still"), frames=frames,
+                      monitor=StatusMonitor(context, [home.endpoint(n, "status")
+                                                      for n in DRIVERS]),
+                      drivers=list(DRIVERS))
+
+
+def close_rig(rig: RigClients) -> None:
+    for client in (rig.pantilt, rig.still, *rig.cameras.values()):
+        client.close()
+    rig.frames.close()
+    rig.monitor.close()
+
+
+def cloud_colours(points: np.ndarray, still_camera: Camera, still: bytes) -> np.ndarray:
+    """The points' colours from the still image."""
+    image = cv2.imdecode(np.frombuffer(still, np.uint8), cv2.IMREAD_UNCHANGED)
+    if image is None or image.ndim != 3:
+        raise InputError("driver-still", "the captured still is not a readable colour image")
+    colours, _ = point_colours(still_camera, cv2.cvtColor(image[..., :3], cv2.COLOR_BGR2RGB),
+                               points)
+    return colours
+
+
+def scan_to_bundle(config: StationConfig, home: StationHome, publisher: StatusPublisher, *,
+                   scan_id: str, title: str, output: Path, recording: Path | None = None,
+                   abort: threading.Event | None = None, **scan_fields: Any) -> dict[str, Any]:
+    """Run one sweep on the running drivers and write its scan bundle to ``output``; setting
+    ``abort`` ends the sweep (laser off) with a SweepError."""
+    cameras = rig_cameras(config, home)
+    tilts = tilt_range(config, home)
+    fps = sweep_fps(config)
+    rig = connect(zmq.Context.instance(), home)
+    recorder = SweepRecorder(recording, cameras) if recording else None
+    try:
+        run = SweepRun(rig, (cameras["left"], cameras["right"]), fps,
+                       progress=lambda data: publisher.event("progress", scan_id=scan_id,
+                                                             **data),
+                       pair_sink=recorder)
+        if abort is not None:
+            run.abort = abort
+        # The plan is in the devices' own time (the simulated unit and cameras both run
+        # time_scale faster), so it uses the cameras' nominal rate.
+        result = run.execute(sweep_plan(config.sweep, tilts, config.video["left"].fps))
+        if recorder is not None:
+            recorder.finish()
+    except BaseException:
+        if recorder is not None:
+            recorder.discard()
+        raise
+    finally:
+        close_rig(rig)
+    publisher.event("swept", scan_id=scan_id, points=len(result.smoothed),
+                    **result.stats.as_dict())
+    points = result.smoothed
+    colours = cloud_colours(points, cameras["still"], result.still)
+    suffix = ".png" if result.still.startswith(PNG_MAGIC) else ".tif"
+    scan = scan_document(scan_id, title, source="sweep", mode=config.sweep.mode,
+                         sweep=result.stats.as_dict(),
+                         **{k: v for k, v in scan_fields.items() if v is not None})
+    bundle = write_scan_bundle(output, scan, cameras, result.still, suffix, points, colours)
+    extra = {"recording": str(recording)} if recording else {}
+    return {"bundle": str(bundle), "points": len(points), **extra, **result.stats.as_dict()}
+
+
+def sweep_fps(config: StationConfig) -> float:
+    """Frames per second the cameras deliver in real time (the simulated rig runs time_scale
+    faster)."""
+    return config.video["left"].fps * (config.sim.time_scale if config.sim else 1.0)
+
+
+def run_sweep(config_path: Path | None, home: StationHome, *, title: str,
+              output: Path | None, recording: Path | None = None, mode: str | None = None,
+              stripes: int | None = None, dry_run: bool = False) -> dict[str, Any]:
+    """``station sweep``: one sweep on the running drivers into the bundle ``output`` (and the
+    raw ``recording``), the configuration's mode and stripe count overridden if given; with
+    ``dry_run`` the plan's steps instead."""
+    config = config_or_default(config_path)
+    overrides = {k: v for k, v in (("mode", mode), ("stripes", stripes)) if v}
+    if overrides:
+        config = config.model_copy(update={"sweep": config.sweep.model_copy(update=overrides)})
+    if dry_run:
+        tilts = tilt_range(config, home)
+        return {"plan": describe(sweep_plan(config.sweep, tilts, config.video["left"].fps)),
+                "tilt_range_deg": list(tilts)}
+    if output is None:
+        raise InputError("--output", "is required unless --dry-run")
+    for path in (output, recording):
+        if path is not None and path.exists():
+            raise InputError(path, "already exists")
+    publisher = StatusPublisher(zmq.Context.instance(), home.endpoint("orchestrator", "status"),
+                                "orchestrator")
+    publisher.state = "running"
+    publisher.start_heartbeats()
+    try:
+        return scan_to_bundle(config, home, publisher, scan_id=f"scan-{uuid.uuid4().hex[:12]}",
+                              title=title, output=output, recording=recording)
+    finally:
+        publisher.close()
