@@ -1,16 +1,23 @@
-"""`python -m bench [NAME ...]`: run the benchmarks, print their tables, keep them in bench/out."""
+"""`python -m bench [NAME ...]` (`make bench`): run the benchmarks, print their tables, keep
+them in bench/out/results.md, and write their measurements into docs/benchmarks.md
+(bench.docs_page), each benchmark's in its own section.
+
+Every benchmark module has ``TITLE`` (its section's heading), ``DESCRIPTION`` (markdown: what
+it measures, the targets and the peers it is compared with) and ``run()``, which returns the
+table's rows (rows with a ``part`` key make one table per part, bench.table.markdown_tables).
+"""
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import platform
 import sys
 import time
 from datetime import date
 from pathlib import Path
 
-from bench.table import markdown_table
+from bench.docs_page import PAGE, machine_description, measurement, update_page
+from bench.table import markdown_tables
 
 BENCHMARKS = {
     "fig8": "bench.fig8_geometry",
@@ -27,24 +34,35 @@ OUT = Path(__file__).resolve().parent / "out"
 
 
 def main() -> int:
+    """Run the benchmarks named on the command line (all by default); after each one, rewrite
+    bench/out/results.md with this run's tables so far and its section of
+    docs/benchmarks.md (unless ``--no-docs``)."""
     parser = argparse.ArgumentParser(prog="python -m bench")
     parser.add_argument("names", nargs="*", help=f"some of: {', '.join(BENCHMARKS)}")
-    names = parser.parse_args().names or list(BENCHMARKS)
+    parser.add_argument("--no-docs", action="store_true",
+                        help=f"print and keep in bench/out only; leave {PAGE.name} as it is")
+    args = parser.parse_args()
+    names = args.names or list(BENCHMARKS)
     unknown = [name for name in names if name not in BENCHMARKS]
     if unknown:
         parser.error(f"unknown benchmark {unknown[0]!r}; choose from {', '.join(BENCHMARKS)}")
+    modules = {name: importlib.import_module(path) for name, path in BENCHMARKS.items()}
     OUT.mkdir(exist_ok=True)
-    header = f"Measured {date.today().isoformat()} on {platform.machine()}, {platform.node()}"
-    sections = [header]
+    machine = machine_description()  # the load average before this run adds its own
+    day = date.today()
+    sections = [f"Measured {day.isoformat()} on {machine}"]
     for name in names:
-        module = importlib.import_module(BENCHMARKS[name])
+        module = modules[name]
         start = time.perf_counter()
         rows = module.run()
         seconds = time.perf_counter() - start
-        text = f"### {module.TITLE}\n\n{markdown_table(rows)}\n\n({seconds:.0f} s)"
+        tables = markdown_tables(rows)
+        text = f"### {module.TITLE}\n\n{tables}\n\n({seconds:.0f} s)"
         print(text, "\n", flush=True)
         sections.append(text)
-    (OUT / "results.md").write_text("\n\n".join(sections) + "\n")
+        (OUT / "results.md").write_text("\n\n".join(sections) + "\n")
+        if not args.no_docs:
+            update_page(modules, {name: measurement(tables, day, machine, seconds)})
     return 0
 
 

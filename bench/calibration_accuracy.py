@@ -21,6 +21,13 @@ from sim.still_camera import still_camera
 from station.cli import main
 
 TITLE = "Calibration on the simulated rig: station calibrate vs the true cameras"
+DESCRIPTION = """\
+A chessboard (9x6 inner corners, 20 mm squares) is rendered in 14 random poses, the first flat
+on the table, by the simulated rig's two 640x480 video cameras and its 3072x2048 still camera.
+`station calibrate stereo` (with the table view as the world frame) and `station calibrate
+still` run on those images, and the cameras they write are compared with the simulator's:
+focal length errors (%), camera centre error (mm), orientation error (degrees) and the error of
+the stereo baseline (%). Target: 0.2 % on the focal lengths and the baseline."""
 BOARD = "chessboard:9x6:20"
 POSES = 14
 STILL_SIZE = (3072, 2048)

@@ -17,6 +17,12 @@ from pathlib import Path
 from bench.scene_bundles import make_bundle
 
 TITLE = "End to end: station process, 3072x2048 still, ~300k-point cloud"
+DESCRIPTION = """\
+`station process` on the simulated folded map (`map-folds`) with a 3072x2048 still and a cloud
+of about 300,000 points (0.43 mm spacing), run as a command of its own: the seconds of each
+stage (from `report.json`) and their sum, the command's wall time including Python's start-up,
+reading the bundle and writing the TIFF, and the command's peak resident memory (GB).
+Targets: 5 s wall time and 3 GB."""
 SCENE = "map-folds"
 CLOUD_SPACING_MM = 0.43  # 280 x 200 mm page at this spacing is ~300k points
 TARGET_SECONDS = 5.0

@@ -19,6 +19,23 @@ from sim.scenes import FIG8_SCENES
 from station.restoration.restore_bundle import run_process
 
 TITLE = "Geometric correction (paper Fig. 8): corner error after projective alignment"
+DESCRIPTION = """\
+Each of the five checkerboard scenes (curl, parallel folds, oblique fold, cone, bumpy sheet) is
+rendered at 3072x2048 and restored with `station process --no-shading`. The 96 inner corners
+found in `restored.tif` are aligned to the true flat corners by a homography, the paper's
+measure, and their mean distance is given in output pixels, in mm and in native still-camera
+pixels (the size of one still-image pixel on the page). The scale error comes from the TIFF's
+resolution tag, the orientation error from the similarity between restored and true corners.
+The second block repeats two scenes at other mesh spacings (`--mesh-spacing`, px).
+
+Targets: mean corner error 0.25 native px, scale error 0.5 %, orientation error 0.5 degree.
+The peer is a plain implementation of the paper (libigl's LSCM on a 100x100 mesh of a linearly
+interpolated depth image), which leaves 1.1-1.6 native px on the developable scenes. The bumpy
+sheet is not developable: no flattening can be both conformal and isometric there, and its
+"truth" is the sheet's own parametrisation, so its error measures the sheet's intrinsic
+stretch, not an error of the method, and it is not expected to meet the target. The default
+mesh spacing, 24 px (a mesh of about 128x86 vertices), comes from the spacing block: accuracy
+is flat from 8 to 32 px, and 24 px flattens about twice as fast as 16 px."""
 SPACING_SWEEP = (8.0, 16.0, 24.0, 32.0)
 SWEEP_SCENES = ("checker-folds", "checker-curl")
 TARGET_NATIVE_PX = 0.25

@@ -20,6 +20,20 @@ from sim.scenes import FIG9_SCENES, SHARP_FOLD_SCENES, SMOOTH_SHADING_SCENES
 from station.restoration.restore_bundle import run_process
 
 TITLE = "Shading correction (paper Fig. 9): PSNR against the unshaded control, dB"
+DESCRIPTION = """\
+Seven scenes (three with sharp folds, two curved, two lit by a near lamp) are rendered at
+3072x2048 and restored with `station process --no-flatten`, shading correction alone in the
+still camera's pixel grid. The columns are the PSNR (dB, RGB, over the page's pixels) of the
+input and of the output against the unshaded control image that the simulator renders, raw and
+"gain-fit" (after one least-squares gain per channel, so that a global change of brightness
+does not count); "gain dB" is the gain-fitted improvement. Each scene runs twice: "full", the
+station's default, and "paper only" (`--no-smooth-shading`: the paper's edge zeroing, bleed
+correction and Poisson solve alone).
+
+Targets: on every sharp-fold scene at least the gains of the paper's own Fig. 9 cases (+3.0 and
++5.2 dB), and +6 dB on the mean. "paper only" reproduces the paper's picture: a few dB on sharp
+folds and nothing on smooth shading, which the paper's method cannot remove; the fitted smooth
+lighting model of the full correction removes it."""
 VARIANTS = {
     "full": ShadingOptions(),
     "paper only": ShadingOptions(smooth=False),

@@ -15,6 +15,20 @@ from bench.table import markdown_table
 from processing.conformal import conformal_energy, diameter_pins, lscm
 
 TITLE = "Flattening: LSCM vs igl.lscm (same meshes, same pins)"
+DESCRIPTION = """\
+The least-squares conformal map of the station (`processing/conformal.py`) against libigl's
+`igl.lscm`, on the same grid meshes of a curled and folded 280x200 mm sheet with about 2k, 57k
+and 300k vertices, with the same pins (the endpoints of the mesh's diameter, paper Sec. 4.4):
+seconds of each (best of 5 below 10k vertices, after one warm-up call each), and the conformal
+energy of each map computed by the same formula. The station solves the sparse normal
+equations exactly, by a nested-dissection multifrontal Cholesky factorisation in complex form
+(`processing/sparse_solve.py`), so its energy equals libigl's to about 1e-12.
+
+Other solvers of the same systems were tried and are not in the table, because none that
+installs as a wheel is fast enough: scipy's SuperLU took more than 2 s at 57k vertices and
+minutes at 300k, CHOLMOD (scikit-sparse) ships as source needing SuiteSparse, pyamg's smoothed
+aggregation did not converge on the two-pin system (its near-null space is large along the free
+boundary), and cholespy took 29 s at 300k vertices."""
 GRID_SIZES = (46, 240, 550)
 PAGE_MM = (280.0, 200.0)
 

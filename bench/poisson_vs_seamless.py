@@ -20,6 +20,14 @@ from bench.table import markdown_table
 from processing.shading.poisson import forward_gradient, reintegrate
 
 TITLE = "Poisson reintegration at 3072x2048: DST-II solver vs cv2.seamlessClone"
+DESCRIPTION = """\
+The Poisson solve of the shading correction (`processing/shading/poisson.py`, a type-II
+discrete sine transform; paper Sec. 5.2, Eq. 5) against OpenCV's Poisson image editing,
+`cv2.seamlessClone` (NORMAL_CLONE of a 3072x2048 image onto itself with a full mask minus a
+one-pixel border), which solves the same Dirichlet problem per colour channel; best of 3 runs
+after a warm-up. The station solves one channel (the luminance, as the shading correction
+does); seamlessClone always processes the three channels of an 8-bit image, so the seconds per
+channel are given too. Target: 0.2 s at 3072x2048."""
 SIZE = (3072, 2048)
 REPEATS = 3
 

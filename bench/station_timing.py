@@ -1,7 +1,7 @@
 """The whole station on the simulated rig, as `station up` runs it with no configuration
 (a 768x512 still), and again with the still camera's full 3072x2048.
 
-Measured from outside, as an operator's script would (issue targets in brackets):
+Measured from outside, as an operator's script would (targets in brackets):
 
 - `station up` to every process running [<= 5 s],
 - per scan: the sweep, then from the sweep's end (the orchestrator's ``swept`` event: laser
@@ -32,6 +32,20 @@ from station.runtime.home import StationHome
 from station.runtime.sockets import RequestClient, StatusMonitor
 
 TITLE = "Station on the simulated rig: start-up, sweep end to bag, stop"
+DESCRIPTION = """\
+`station up` with no configuration (the simulated rig scanning the folded map, its still at
+768x512), two scans and `station down`; then the same with the still camera's full 3072x2048.
+Measured from outside, as an operator's script would: `station up` to every process running;
+per scan, the sweep, and the seconds from the sweep's end (the orchestrator's `swept` event:
+laser off, still captured) to the scan queued and to its bag in the watch folder; `station
+down` to the supervisor's exit. The peer is `station process --save-intermediates` run on the
+same bundle as a command of its own, so the last column is the station's own share of the time
+from the sweep's end to the bag (smoothing tail, bundle, dispatch, previews, bag). It varies by
+a second or two with what else the cores are doing, and can come out negative.
+
+Targets: 5 s to ready; from the sweep's end to the bag, the restoration's end-to-end target
+(5 s) plus 1 s. With the full 3072x2048 still, that time is mostly the restoration itself (see
+"End to end")."""
 FULL_STILL = (3072, 2048)  # the still camera's own resolution
 SCANS = 2
 READY_TARGET_S = 5.0

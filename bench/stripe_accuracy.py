@@ -1,4 +1,4 @@
-"""Laser-stripe scanning accuracy and speed (paper Sec. 3; issue targets in brackets).
+"""Laser-stripe scanning accuracy and speed (paper Sec. 3; targets in brackets).
 
 1. Peak fits (3-point Gaussian, least-squares Gaussian, centre of mass) on synthetic
    pixel-integrated Gaussian stripe profiles with known subpixel offsets and sensor noise.
@@ -38,6 +38,28 @@ from station.formats.sweep_recording import load_sweep
 from station.sweep.reconstruct import reconstruct_sweep
 
 TITLE = "Stripe detection and triangulation: peak fits, sweep accuracy, speed"
+DESCRIPTION = """\
+Three parts (targets in brackets):
+
+- **profiles**: the peak fits, 3-point Gaussian (`gauss3`, the default), least-squares
+  Gaussian (`lsq`) and centre of mass (`com`), on synthetic pixel-integrated Gaussian stripe
+  profiles with known subpixel offsets, stripe widths (sigma, px) and sensor noise (DN): error
+  in pixels.
+- **sweep**: 900-stripe simulated sweeps (640x480 stereo pair, 1 DN sensor noise, about
+  0.33 mm between stripes) of the curl, folds and bumpy scenes, reconstructed with each fit, as
+  triangulated and after the crease-preserving smoothing that `station reconstruct` applies by
+  default: distance of the points to the true surface (RMS of the inliers, median, 95th
+  percentile; mm) [RMS 0.03 mm; the paper's rig: 0.5 mm], the share of outliers farther than
+  2 mm [0.1 %], the point count [300,000 for the page], and the coverage, the share of the page
+  seen by both video cameras that has a point within 1 mm [99 %].
+- **speed**: stereo pairs per second for one 640x480 pair (stripe detection in both images,
+  matching and triangulation, frames in memory) on one core [300 pairs/s].
+
+Without smoothing, the error comes from rows on dark ink (7 % albedo), where the stripe's peak
+is only about 11 DN above 1 DN of noise; points on bright paper are at about 0.01 mm. The
+smoothing, weighted by the stripe's contrast, removes it. After smoothing the least-squares
+Gaussian is as accurate as the 3-point fit and slower; centre of mass is the least accurate
+(`station reconstruct --peak` selects the fit)."""
 SCENES = ("checker-curl", "checker-folds", "checker-bumpy")
 STRIPES = 900  # about 0.33 mm between stripes on the page (30 s of frames at 30 fps)
 PROFILE_SIGMAS_PX = (0.6, 0.9, 1.4)

@@ -1,4 +1,4 @@
-"""A whole scan on the simulated rig with its realistic timing (issue targets in brackets).
+"""A whole scan on the simulated rig with its realistic timing (targets in brackets).
 
 The simulated pan/tilt unit (PTU-D46 speeds and resolution), the two 30 fps cameras and the
 still camera (0.5 s capture latency) run as their own processes, as on the station; `station
@@ -35,6 +35,23 @@ from station.runtime.config import load_config, simulated_rig_toml
 from station.runtime.home import StationHome
 
 TITLE = "Scan on the simulated rig: sweep time, accuracy, orchestrator load"
+DESCRIPTION = """\
+A whole scan on the simulated rig with realistic timing: the simulated pan/tilt unit (a PTU-D46's
+speeds, acceleration and resolution), the two 30 fps 640x480 video cameras and the still camera
+(0.5 s capture latency) run as processes of their own, as on the station, and `station sweep`
+runs a continuous 640-stripe sweep of the 280x200 mm page, measured as a child process: the
+sweep's seconds, the stripe spacing on the page, the coverage of the visible page within
+0.6 mm, the distance of the cloud to the true surface (mm), frames the cameras dropped,
+sequence gaps and unpaired frames, and the sweeping process's share of one core and its peak
+memory.
+
+Targets: at most 30 s for the page at no more than 0.6 mm spacing (the paper's rig took about
+three minutes: "paper / ours" is that ratio), depth RMS 0.03 mm (the denser 900 stripes of the
+stripe benchmark get closer to it), no lost frames, at most 500 MB. Memory stays low because
+stereo pairs are triangulated and released as they come, and the cloud is smoothed during the
+sweep. When a simulated camera misses frame slots (other work holding the cores), the sweep
+counts them, goes back for those slots after the stream, and processes every pair still queued
+when the unit stops, so the end of the page is never cut off."""
 SCENES = ("checker-folds", "checker-curl")
 STRIPES = 640
 PAPER_SWEEP_S = 180.0

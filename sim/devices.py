@@ -130,8 +130,8 @@ def run_rig(config: StationConfig, rig: SimulatedRigFiles, stop: threading.Event
             ready: threading.Event | None = None) -> None:
     """Run the emulated pan/tilt unit until ``stop``: its pty linked at ``rig.ptu``, its pose
     shared at ``rig.ptu_state`` for the simulated cameras, and the rig's truths published
-    beside them; ``ready`` is set once all are there. Truths of an earlier run are removed
-    first, so nobody reads another scene's."""
+    beside them first; ``ready`` is set once all are there. Truths of an earlier run are
+    removed first, so nobody reads another scene's."""
     from sim.ptu_emulator import PtuEmulator
     from sim.rig_state import RigStateWriter
 
@@ -141,6 +141,8 @@ def run_rig(config: StationConfig, rig: SimulatedRigFiles, stop: threading.Event
     rig.folder.mkdir(parents=True, exist_ok=True)
     for stale in (rig.truths, rig.calibration):
         stale.unlink(missing_ok=True)
+    # Before the unit answers: rendering the scene would hold up the emulator's replies.
+    publish_truths(config, rig)
     with PtuEmulator(time_scale=sim.time_scale, pan_resolution=sim.ptu_resolution_arcsec,
                      tilt_resolution=sim.ptu_resolution_arcsec,
                      pan_limits=(math.ceil(pan_low * positions_per_degree),
@@ -154,7 +156,6 @@ def run_rig(config: StationConfig, rig: SimulatedRigFiles, stop: threading.Event
         os.replace(temporary, rig.ptu)
         try:
             with RigStateWriter(rig.ptu_state, emulator.state):
-                publish_truths(config, rig)
                 if ready is not None:
                     ready.set()
                 stop.wait()

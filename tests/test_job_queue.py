@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from station.daemon.job_queue import JobQueue
+from processing.errors import InputError
+from station.daemon.job_queue import Job, JobQueue
 
 
 @pytest.fixture
@@ -96,3 +97,15 @@ def test_concurrent_workers_never_take_the_same_scan(queue, tmp_path: Path) -> N
     for w in workers:
         w.join()
     assert sorted(taken) == sorted(ids)
+
+
+def test_a_job_goes_over_the_wire_and_back_unchanged(tmp_path) -> None:
+    with JobQueue(tmp_path / "q.sqlite") as queue:
+        scan_id = queue.new_scan("Carte de l'Île — 東京 🗺", operator="Zoë", notes="שלום")
+        queue.enqueue(scan_id, tmp_path / "bundle")
+        job = Job.of(queue.take("worker-1"))
+    again = Job.from_message(job.as_message(), "dispatcher")
+    assert again == job and again.title == "Carte de l'Île — 東京 🗺" and again.attempts == 1
+    assert job.bag_fields()["operator"] == "Zoë" and job.bundle == str(tmp_path / "bundle")
+    with pytest.raises(InputError, match="^dispatcher: malformed job"):
+        Job.from_message({"scan_id": "x"}, "dispatcher")

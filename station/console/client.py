@@ -50,11 +50,8 @@ def run_up(config_path: Path | None, home: StationHome) -> dict[str, Any]:
 
 def run_down(home: StationHome) -> dict[str, Any]:
     pid = int(pid_file(home).read_text().split()[0]) if pid_file(home).exists() else None
-    client = _supervisor(home)
-    try:
+    with _supervisor(home) as client:
         client.call("down")
-    finally:
-        client.close()
     deadline = time.monotonic() + 120.0
     while pid_file(home).exists() and time.monotonic() < deadline:
         time.sleep(0.1)
@@ -64,11 +61,8 @@ def run_down(home: StationHome) -> dict[str, Any]:
 
 
 def run_status(home: StationHome) -> dict[str, Any]:
-    client = _supervisor(home)
-    try:
+    with _supervisor(home) as client:
         return client.call("status")[0].result
-    finally:
-        client.close()
 
 
 def print_status(status: dict[str, Any]) -> None:
@@ -90,20 +84,16 @@ def run_scan(home: StationHome, *, title: str, operator: str | None = None,
     delivered, failed or cancelled, at most ``timeout_s``."""
     if not pid_file(home).exists():
         raise InputError(home.root, "no station is running here (start one with `station up`)")
-    client = RequestClient(zmq.Context.instance(), home.endpoint("orchestrator", "control"),
-                           "console", timeout_s=5.0, retries=1)
-    try:
+    with RequestClient(zmq.Context.instance(), home.endpoint("orchestrator", "control"),
+                       "console", timeout_s=5.0, retries=1) as client:
         scan_id = client.call("scan", title=title, operator=operator,
                               notes=notes)[0].result["scan_id"]
-    finally:
-        client.close()
-    queue = JobQueue(home.queue)
     workers = sorted(path.stem for path in home.run.glob("worker-*.status"))
-    monitor = StatusMonitor(zmq.Context.instance(), [home.endpoint(name, "status")
-                                                     for name in ("orchestrator", "supervisor",
-                                                                  *workers)])
     progress = ProgressLine(sys.stderr, enabled=wait and not quiet)
-    try:
+    with JobQueue(home.queue) as queue, StatusMonitor(
+            zmq.Context.instance(), [home.endpoint(name, "status")
+                                     for name in ("orchestrator", "supervisor", *workers)]
+    ) as monitor:
         scan = queue.get(scan_id)
         deadline = time.monotonic() + timeout_s
         while wait and scan.state not in FINAL_STATES:
@@ -117,29 +107,21 @@ def run_scan(home: StationHome, *, title: str, operator: str | None = None,
             progress.show(scan.state, events[-1] if events else None)
             scan = queue.get(scan_id)
         progress.done(scan.state)
-    finally:
-        monitor.close()
-        queue.close()
     return {"scan_id": scan_id, "state": scan.state, "bag": scan.bag, "reason": scan.reason}
 
 
 def run_jobs(home: StationHome) -> list[dict[str, Any]]:
-    queue = JobQueue(home.queue)
-    try:
+    with JobQueue(home.queue) as queue:
         return [scan.as_json() for scan in queue.scans()]
-    finally:
-        queue.close()
 
 
 def run_retry_or_cancel(action: str, scan_id: str, home: StationHome) -> dict[str, Any]:
-    queue = JobQueue(home.queue)
-    try:
-        (queue.retry if action == "retry" else queue.cancel)(scan_id)
+    with JobQueue(home.queue) as queue:
+        try:
+            (queue.retry if action == "retry" else queue.cancel)(scan_id)
+        except KeyError:
+            raise InputError(scan_id, "no such scan (see `station jobs`)") from None
+        except ValueError as exc:
+            raise InputError(scan_id, str(exc)) from None
         scan = queue.get(scan_id)
-    except KeyError:
-        raise InputError(scan_id, "no such scan (see `station jobs`)") from None
-    except ValueError as exc:
-        raise InputError(scan_id, str(exc)) from None
-    finally:
-        queue.close()
     return {"scan_id": scan_id, "state": scan.state}

@@ -4,8 +4,8 @@ builds the bag), and the one line a failed job keeps."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
+from station.daemon.job_queue import Job
 from station.formats.bag import deliver
 from station.runtime.config import StationConfig
 from station.runtime.home import StationHome
@@ -18,13 +18,13 @@ def failure_reason(exc: BaseException) -> str:
     return str(exc)
 
 
-def deliver_to_watch_folder(job: dict[str, Any], restored: Path, home: StationHome,
-                      config: StationConfig) -> Path:
+def deliver_to_watch_folder(job: Job, restored: Path, home: StationHome,
+                            config: StationConfig) -> Path:
     """``deliver`` into the configured watch folder; a folder that cannot take the bag (not a
     folder, full) is an OSError saying so."""
     watch = home.watch(config.watch)
     try:
-        return deliver(job, Path(job["bundle"]), restored, watch)
+        return deliver(job.bag_fields(), Path(job.bundle), restored, watch)
     except OSError as exc:
         raise OSError(exc.errno, f"cannot deliver to the watch folder {watch}: "
                                  f"{exc.strerror or exc}", exc.filename) from exc

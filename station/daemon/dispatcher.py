@@ -15,7 +15,7 @@ from typing import Any
 
 import zmq
 
-from station.daemon.job_queue import JobQueue, Scan
+from station.daemon.job_queue import Job, JobQueue, Scan
 from station.formats.folder_transfer import pack_folder, unpack_folder
 from station.runtime.config import StationConfig
 from station.runtime.home import StationHome
@@ -67,11 +67,7 @@ class Dispatcher:
             return {}
         if session:
             self.sessions[session] = scan.scan_id
-        return self._job(scan)
-
-    @staticmethod
-    def _job(scan: Scan) -> dict[str, Any]:
-        return {**scan.as_json(), "bundle": scan.bundle, "notes": scan.notes}
+        return Job.of(scan).as_message()
 
     def _held(self, scan_id: str, worker: str) -> Scan:
         scan = self.queue.get(scan_id)
@@ -101,7 +97,7 @@ class Dispatcher:
         shutil.rmtree(work, ignore_errors=True)
         try:
             restored = unpack_folder(payload, work, f"{worker}'s restoration of {scan_id}")
-            bag = deliver_to_watch_folder(self._job(scan), restored, self.home, self.config)
+            bag = deliver_to_watch_folder(Job.of(scan), restored, self.home, self.config)
         except OSError as exc:  # the worker reports it as the job's reason
             raise RuntimeError(failure_reason(exc)) from None
         finally:

@@ -19,6 +19,10 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
+
+from processing.errors import InputError
+from station.runtime.closing import ClosedOnExit
 
 STATES = ("scanning", "queued", "processing", "delivered", "failed", "cancelled")
 LEASE_S = 30.0
@@ -69,11 +73,58 @@ class Scan:
                 "updated": _iso(self.updated)}
 
 
+@dataclass(frozen=True)
+class Job:
+    """A scan handed to a worker: what it restores and how its bag is described. On the wire
+    (the dispatcher's answer to ``take``) it is ``as_message()``: the scan's ``station jobs
+    --json`` entry with its bundle path and notes."""
+
+    scan_id: str
+    title: str
+    operator: str | None
+    notes: str | None
+    created: str  # ISO 8601, UTC
+    bundle: str
+    attempts: int
+
+    @classmethod
+    def of(cls, scan: Scan) -> Job:
+        return cls(scan_id=scan.scan_id, title=scan.title, operator=scan.operator,
+                   notes=scan.notes, created=_iso(scan.created), bundle=scan.bundle or "",
+                   attempts=scan.attempts)
+
+    def as_message(self) -> dict[str, object]:
+        return {"scan_id": self.scan_id, "title": self.title, "operator": self.operator,
+                "notes": self.notes, "created": self.created, "bundle": self.bundle,
+                "attempts": self.attempts}
+
+    @classmethod
+    def from_message(cls, data: dict[str, Any], source: str) -> Job:
+        """The job in a dispatcher's answer; a malformed one is an InputError naming
+        ``source``."""
+        try:
+            return cls(scan_id=str(data["scan_id"]), title=str(data["title"]),
+                       operator=_optional_text(data.get("operator")),
+                       notes=_optional_text(data.get("notes")), created=str(data["created"]),
+                       bundle=str(data.get("bundle") or ""), attempts=int(data["attempts"]))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(source, f"malformed job {data!r}: {exc}") from None
+
+    def bag_fields(self) -> dict[str, object]:
+        """What the bag's bag-info.txt says of the scan (station.formats.bag)."""
+        return {"scan_id": self.scan_id, "title": self.title, "operator": self.operator,
+                "notes": self.notes, "created": self.created}
+
+
+def _optional_text(value: object) -> str | None:
+    return None if value is None else str(value)
+
+
 def _iso(t: float) -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(t))
 
 
-class JobQueue:
+class JobQueue(ClosedOnExit):
     """The queue at ``path`` (created if missing). Safe to open from several processes."""
 
     def __init__(self, path: Path, lease_s: float = LEASE_S, max_attempts: int = MAX_ATTEMPTS):

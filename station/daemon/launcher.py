@@ -167,17 +167,14 @@ def launch_rig(home: StationHome, config_path: Path, config: StationConfig,
 def wait_running(home: StationHome, processes: dict[str, subprocess.Popen],
                  timeout_s: float) -> None:
     """Block until every driver heartbeats ``running``."""
-    monitor = StatusMonitor(zmq.Context.instance(), [home.endpoint(n, "status")
-                                                     for n in DRIVERS])
-    try:
+    with StatusMonitor(zmq.Context.instance(),
+                       [home.endpoint(n, "status") for n in DRIVERS]) as monitor:
         def running() -> bool:
             monitor.poll(0.1)
             _check_alive(processes)
             return all(monitor.heartbeats.get(n) is not None
                        and monitor.heartbeats[n].state == "running" for n in DRIVERS)
         wait_until(running, timeout_s, "the drivers' heartbeats")
-    finally:
-        monitor.close()
 
 
 def stop_all(processes: dict[str, subprocess.Popen], timeout_s: float = 20.0,

@@ -58,17 +58,18 @@ class Orchestrator:
         return {"scan_id": scan_id, "state": "scanning"}
 
     def _sweep(self, scan_id: str, title: str, operator: str | None, notes: str | None) -> None:
-        queue = JobQueue(self.home.queue)  # this thread's own connection
         bundle = self.home.root / "bundles" / scan_id
         try:
-            scan_to_bundle(self.config, self.home, self.publisher, scan_id=scan_id, title=title,
-                           output=bundle, abort=self.stopping, operator=operator, notes=notes)
-            queue.enqueue(scan_id, bundle)
-        except Exception as exc:  # any sweep failure is the scan's reason
-            log.error("scan %s failed: %s", scan_id, exc)
-            queue.fail(scan_id, f"sweep failed: {exc}")
+            with JobQueue(self.home.queue) as queue:  # this thread's own connection
+                try:
+                    scan_to_bundle(self.config, self.home, self.publisher, scan_id=scan_id,
+                                   title=title, output=bundle, abort=self.stopping,
+                                   operator=operator, notes=notes)
+                    queue.enqueue(scan_id, bundle)
+                except Exception as exc:  # any sweep failure is the scan's reason
+                    log.error("scan %s failed: %s", scan_id, exc)
+                    queue.fail(scan_id, f"sweep failed: {exc}")
         finally:
-            queue.close()
             self.current = None
 
     def state(self) -> dict[str, Any]:

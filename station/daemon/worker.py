@@ -29,6 +29,7 @@ from drivers.errors import DeviceError
 from processing.errors import InputError
 from processing.pipeline import RestoreOptions
 from station.daemon.delivery import deliver_to_watch_folder, failure_reason
+from station.daemon.job_queue import Job
 from station.formats.folder_transfer import pack_folder, unpack_folder
 from station.restoration.restore_bundle import run_process
 from station.runtime.config import StationConfig
@@ -94,50 +95,50 @@ class Worker:
                     if not job:
                         self.stopping.wait(IDLE_S)
                         continue
-                    self.publisher.detail = {"scan_id": job["scan_id"]}
+                    self.publisher.detail = {"scan_id": job.scan_id}
                     self._work(job)
                     self.publisher.detail = {}
         finally:
             self.client.close()
 
-    def _ask_for_job(self) -> dict[str, Any]:
-        """The dispatcher's next job, or {}; a dispatcher that stops or starts answering again
+    def _ask_for_job(self) -> Job | None:
+        """The dispatcher's next job, or None; a dispatcher that stops or starts answering again
         is logged once each time, not at every ask."""
         try:
-            job = self.client.call("take", worker=self.name, session=self.session)[0].result
+            answer = self.client.call("take", worker=self.name, session=self.session)[0].result
         except PeerTimeoutError:
             if not self.dispatcher_silent:
                 log.warning("%s: the dispatcher at %s does not answer; asking again until it "
                             "does", self.name, self.endpoint)
             self.dispatcher_silent = True
-            return {}
+            return None
         if self.dispatcher_silent:
             log.warning("%s: the dispatcher answers again", self.name)
         self.dispatcher_silent = False
-        return job
+        return Job.from_message(answer, self.endpoint) if answer else None
 
-    def _work(self, job: dict[str, Any]) -> None:
+    def _work(self, job: Job) -> None:
         done = threading.Event()
-        renewer = threading.Thread(target=self._renew, args=(job["scan_id"], done), daemon=True)
+        renewer = threading.Thread(target=self._renew, args=(job.scan_id, done), daemon=True)
         renewer.start()
         try:
             bag = self.process(job)
         except (InputError, DeviceError, OSError, ValueError, RemoteError) as exc:
             done.set()
-            self._report("failed", scan_id=job["scan_id"], worker=self.name,
+            self._report("failed", scan_id=job.scan_id, worker=self.name,
                          reason=failure_reason(exc))
             return
         finally:
             done.set()
             renewer.join()
         if self.config.remote is None:  # a remote worker's bag was recorded when delivered
-            self._report("done", scan_id=job["scan_id"], worker=self.name, bag=str(bag))
+            self._report("done", scan_id=job.scan_id, worker=self.name, bag=str(bag))
 
-    def process(self, job: dict[str, Any]) -> Path:
+    def process(self, job: Job) -> Path:
         """Restore the bundle and deliver its bag; returns the bag. On a processing machine
         (``[remote]``) the bundle is fetched from the dispatcher and the restoration sent
         back to it, which delivers the bag on the station."""
-        scan_id = job["scan_id"]
+        scan_id = job.scan_id
         work = self.home.root / "work" / scan_id
         if work.exists():
             shutil.rmtree(work)
@@ -151,7 +152,7 @@ class Worker:
                     log.warning("%s: progress not sent: %s", self.name, exc)
         try:
             if self.config.remote is None:
-                run_process(Path(job["bundle"]), work, RestoreOptions(), save_intermediates=True,
+                run_process(Path(job.bundle), work, RestoreOptions(), save_intermediates=True,
                             on_stage=on_stage)
                 on_stage("delivering")
                 return deliver_to_watch_folder(job, work, self.home, self.config)
@@ -170,16 +171,13 @@ class Worker:
             shutil.rmtree(work, ignore_errors=True)
 
     def _renew(self, scan_id: str, done: threading.Event) -> None:
-        client = RequestClient(self.context, self.endpoint, self.name, timeout_s=5.0,
-                               curve=self.curve)
-        try:
+        with RequestClient(self.context, self.endpoint, self.name, timeout_s=5.0,
+                           curve=self.curve) as client:
             while not done.wait(self.config.job_lease_s / 4):
                 try:
                     client.call("renew", scan_id=scan_id, worker=self.name)
                 except (PeerTimeoutError, RemoteError) as exc:
                     log.warning("%s: lease renewal failed: %s", self.name, exc)
-        finally:
-            client.close()
 
     def _report(self, op: str, **args: Any) -> None:
         deadline = time.monotonic() + 60.0

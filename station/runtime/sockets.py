@@ -31,6 +31,7 @@ import zmq.auth
 from zmq.auth.thread import ThreadAuthenticator
 
 from processing.errors import StationError
+from station.runtime.closing import ClosedOnExit
 from station.runtime.messages import (
     Event,
     FrameHeader,
@@ -157,7 +158,7 @@ def receive(socket: zmq.Socket) -> tuple[Any, memoryview | None] | None:
         return None
 
 
-class RequestClient:
+class RequestClient(ClosedOnExit):
     """Request/reply client with a timeout and retries per request."""
 
     def __init__(self, context: zmq.Context, endpoint: str, source: str, *,
@@ -297,7 +298,7 @@ class StatusPublisher:
             close_socket(self.socket)
 
 
-class StatusMonitor:
+class StatusMonitor(ClosedOnExit):
     """Subscribes to status publishers and tracks when each source was last heard."""
 
     def __init__(self, context: zmq.Context, endpoints: list[str],
