@@ -14,7 +14,7 @@ from station.runtime.atomic_files import (
 )
 
 
-class Boom(Exception):
+class InjectedError(Exception):
     pass
 
 
@@ -32,15 +32,15 @@ def test_a_staged_folder_appears_whole_and_leaves_no_staging(tmp_path: Path) -> 
 
 def test_an_error_leaves_nothing_and_keeps_the_target_as_it_was(tmp_path: Path) -> None:
     target = tmp_path / "bundle"
-    with pytest.raises(Boom), StagedFolder(target) as staging:
+    with pytest.raises(InjectedError), StagedFolder(target) as staging:
         (staging / "half.txt").write_text("half")
-        raise Boom
+        raise InjectedError
     assert list(tmp_path.iterdir()) == []
     target.mkdir()
     (target / "old.txt").write_text("old")
-    with pytest.raises(Boom), StagedFolder(target, replace=True) as staging:
+    with pytest.raises(InjectedError), StagedFolder(target, replace=True) as staging:
         (staging / "new.txt").write_text("new")
-        raise Boom
+        raise InjectedError
     assert [p.name for p in target.iterdir()] == ["old.txt"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bundle"]
 
@@ -90,8 +90,8 @@ def test_files_are_written_atomically_and_replaced_by_default(tmp_path: Path) ->
     assert target.read_bytes() == b"second\n"
     with pytest.raises(FileExistsError):
         write_file_atomically(target, "third", replace=False)
-    with pytest.raises(Boom), staged_file(target) as staged:
+    with pytest.raises(InjectedError), staged_file(target) as staged:
         staged.write_text("partial")
-        raise Boom
+        raise InjectedError
     assert target.read_bytes() == b"second\n"
     assert [p.name for p in tmp_path.iterdir()] == ["calibration.json"]

@@ -107,5 +107,5 @@ def test_a_job_goes_over_the_wire_and_back_unchanged(tmp_path) -> None:
     again = Job.from_message(job.as_message(), "dispatcher")
     assert again == job and again.title == "Carte de l'Île — 東京 🗺" and again.attempts == 1
     assert job.bag_fields()["operator"] == "Zoë" and job.bundle == str(tmp_path / "bundle")
-    with pytest.raises(InputError, match="^dispatcher: malformed job"):
+    with pytest.raises(InputError, match=r"^dispatcher: malformed job"):
         Job.from_message({"scan_id": "x"}, "dispatcher")

@@ -47,9 +47,9 @@ def test_a_configured_tilt_range_needs_no_rig(tmp_path: Path) -> None:
 def test_a_rig_that_never_publishes_is_named_after_the_wait(tmp_path: Path) -> None:
     home = StationHome(tmp_path)
     ticks = itertools.count(0.0, 0.5)  # a clock that moves half a second per look
-    with pytest.raises(InputError, match="rig.json: not published: is the simulated rig"):
+    with pytest.raises(InputError, match=r"rig\.json: not published: is the simulated rig"):
         tilt_range(simulated_config(SCENE), home, wait_s=2.0, clock=lambda: next(ticks))
-    with pytest.raises(InputError, match="rig.json: not published"):
+    with pytest.raises(InputError, match=r"rig\.json: not published"):
         rig_cameras(simulated_config(SCENE), home, wait_s=0.0)
 
 
