@@ -35,6 +35,9 @@ RECORD_OFFSET = SEQUENCE_OFFSET + SEQUENCE.size
 FILE_SIZE = RECORD_OFFSET + RECORD.size
 LASER_ON, MOVING = 1, 2
 READ_TIMEOUT_S = 1.0
+SAMPLE_WAIT_S = 1.0  # how long ``at`` waits for a sample as new as the instant asked for
+SAMPLE_POLL_S = 0.001
+STALLED_S = 0.5  # a writer silent this long has stopped (not merely late)
 
 
 @dataclass(frozen=True)
@@ -132,10 +135,12 @@ class RigStateReader:
     """
 
     def __init__(self, path: str | os.PathLike[str], max_extrapolation_s: float = 0.05,
-                 wait_s: float = 0.0) -> None:
-        """Map ``path``, waiting up to ``wait_s`` for a writer that is starting to create it."""
+                 wait_s: float = 0.0, sample_wait_s: float = SAMPLE_WAIT_S) -> None:
+        """Map ``path``, waiting up to ``wait_s`` for a writer that is starting to create it;
+        ``at`` waits up to ``sample_wait_s`` for a late writer's sample."""
         self.path = os.fspath(path)
         self.max_extrapolation_s = max_extrapolation_s
+        self.sample_wait_s = sample_wait_s
         deadline = time.monotonic() + wait_s
         while not os.path.exists(self.path) and time.monotonic() < deadline:
             time.sleep(0.02)
@@ -191,8 +196,19 @@ class RigStateReader:
             time.sleep(0)
 
     def at(self, t: float) -> PtuState:
-        """Pan/tilt (deg) at monotonic time ``t``, extrapolated from the latest sample."""
+        """Pan/tilt (deg) at monotonic time ``t``, extrapolated from the latest sample.
+
+        A sample older than ``t`` is waited for (up to ``sample_wait_s``) as long as the
+        writer is still sampling: on a busy machine the writer may be late, and a camera
+        must not draw the laser where the unit was a moment ago (a stripe out of place)."""
         sample = self.latest()
+        deadline = time.monotonic() + self.sample_wait_s
+        while sample.time < t and time.monotonic() < deadline:
+            time.sleep(SAMPLE_POLL_S)
+            fresher = self.latest()
+            if fresher.time == sample.time and time.monotonic() - sample.time > STALLED_S:
+                break  # the writer has stopped: the angles stay where they were last seen
+            sample = fresher
         reach = self.max_extrapolation_s
         return sample.at(min(max(t, sample.time - reach), sample.time + reach))
 

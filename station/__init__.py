@@ -1,4 +1,15 @@
-"""The station: its command line and the commands that process, calibrate and reconstruct."""
+"""The station: the processes and commands around the algorithms, in layers, lowest first.
+
+- ``runtime``: the station's home, configuration, messaging, process lifecycle, atomic files.
+- ``formats``: the files it reads and writes (scan bundle, sweep recording, bag, transfers).
+- ``sweep``, ``restoration``, ``calibrate``: the work, each independent of the others.
+- ``daemon``: the supervisor, dispatcher, job queue, orchestrator, workers, driver processes.
+- ``console``: the operator's side of a running station.
+- ``cli``: the ``station`` command line, parsing and dispatch only.
+
+A layer imports only the layers below it (import-linter contracts in pyproject.toml);
+``station.simulator`` is the one module that reaches the simulator.
+"""
 
 from importlib.metadata import PackageNotFoundError, version
 

@@ -1,1 +1,1 @@
-"""calibrate"""
+"""`station calibrate`: the video pair and the still camera from images of a board."""
