@@ -15,9 +15,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import math
 import os
 import threading
+from collections.abc import Callable
 
 import cv2
 import numpy as np
@@ -31,7 +33,8 @@ from station.runtime.atomic_files import write_file_atomically
 from station.runtime.config import SimConfig, StationConfig
 from station.runtime.home import RIG_FORMAT, SimulatedRigFiles
 
-RENDER_NICENESS = 10  # the simulated still is rendered at this lower priority
+log = logging.getLogger(__name__)
+RENDER_NICENESS = 10  # the simulated still and the truths are rendered at this lower priority
 RIG_WAIT_S = 30.0  # a simulated camera waits this long for the simulated unit to start
 PTU_LIMITS_DEG = ((-158.9, 158.9), (-46.6, 31.0))  # the emulated PTU-D46's pan and tilt travel
 
@@ -79,6 +82,21 @@ def _still_png(sim: SimConfig) -> bytes:
     return data.tobytes()
 
 
+def _in_background(work: Callable[[], object], name: str) -> threading.Thread:
+    """Run ``work`` in a thread of its own at RENDER_NICENESS, behind the processes starting
+    with it (Linux sets priorities per thread); an error is logged, and whoever waits for the
+    work's result finds it missing."""
+    def run() -> None:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), RENDER_NICENESS)
+        try:
+            work()
+        except Exception:
+            log.exception("%s failed", name)
+    thread = threading.Thread(target=run, name=name, daemon=True)
+    thread.start()
+    return thread
+
+
 def still_transport(config: StationConfig) -> PtpTransport:
     """The host's end of a simulated PTP camera; its picture is rendered in the background at
     a lower priority while the station starts, and waited for at the first capture."""
@@ -87,11 +105,7 @@ def still_transport(config: StationConfig) -> PtpTransport:
     sim = _sim(config)
     rendered: list[bytes] = []
 
-    def render() -> None:  # behind the processes starting with it (Linux: per thread)
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), RENDER_NICENESS)
-        rendered.append(_still_png(sim))
-    renderer = threading.Thread(target=render, name="still render", daemon=True)
-    renderer.start()
+    renderer = _in_background(lambda: rendered.append(_still_png(sim)), "still render")
 
     def picture() -> bytes:
         renderer.join()
@@ -130,8 +144,8 @@ def run_rig(config: StationConfig, rig: SimulatedRigFiles, stop: threading.Event
             ready: threading.Event | None = None) -> None:
     """Run the emulated pan/tilt unit until ``stop``: its pty linked at ``rig.ptu``, its pose
     shared at ``rig.ptu_state`` for the simulated cameras, and the rig's truths published
-    beside them first; ``ready`` is set once all are there. Truths of an earlier run are
-    removed first, so nobody reads another scene's."""
+    beside them; ``ready`` is set once all are there. Truths of an earlier run are removed
+    first, so nobody reads another scene's."""
     from sim.ptu_emulator import PtuEmulator
     from sim.rig_state import RigStateWriter
 
@@ -141,8 +155,6 @@ def run_rig(config: StationConfig, rig: SimulatedRigFiles, stop: threading.Event
     rig.folder.mkdir(parents=True, exist_ok=True)
     for stale in (rig.truths, rig.calibration):
         stale.unlink(missing_ok=True)
-    # Before the unit answers: rendering the scene would hold up the emulator's replies.
-    publish_truths(config, rig)
     with PtuEmulator(time_scale=sim.time_scale, pan_resolution=sim.ptu_resolution_arcsec,
                      tilt_resolution=sim.ptu_resolution_arcsec,
                      pan_limits=(math.ceil(pan_low * positions_per_degree),
@@ -156,6 +168,10 @@ def run_rig(config: StationConfig, rig: SimulatedRigFiles, stop: threading.Event
         os.replace(temporary, rig.ptu)
         try:
             with RigStateWriter(rig.ptu_state, emulator.state):
+                # Behind the drivers starting (a lower priority; the unit answers within
+                # milliseconds meanwhile); a sweep waits for them.
+                truths = _in_background(lambda: publish_truths(config, rig), "rig truths")
+                truths.join()
                 if ready is not None:
                     ready.set()
                 stop.wait()
