@@ -16,7 +16,7 @@ from bench.scene_bundles import BenchBundle, make_bundle, restored_checker_accur
 from processing.pipeline import DEFAULT_MESH_SPACING_PX, RestoreOptions
 from sim.evaluation import MM_PER_INCH
 from sim.scenes import FIG8_SCENES
-from station.restoration.restore_bundle import run_process
+from station.restoration.restore_bundle import restore_bundle
 
 TITLE = "Geometric correction (paper Fig. 8): corner error after projective alignment"
 DESCRIPTION = """\
@@ -45,7 +45,7 @@ def measure(bundle: BenchBundle, outdir: Path, spacing_px: float) -> dict[str, o
     """Restore one bundle and measure its corners."""
     options = RestoreOptions(shading=False, mesh_spacing_px=spacing_px)
     start = time.perf_counter()
-    result = run_process(bundle.path, outdir, options)
+    result = restore_bundle(bundle.path, outdir, options)
     seconds = time.perf_counter() - start
     checker = restored_checker_accuracy(bundle, result.restored)
     row: dict[str, object] = {"scene": bundle.truth["scene"], "mesh px": spacing_px}

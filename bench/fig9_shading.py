@@ -17,7 +17,7 @@ from processing.pipeline import RestoreOptions
 from processing.shading import ShadingOptions
 from sim.evaluation import gain_fitted, psnr
 from sim.scenes import FIG9_SCENES, SHARP_FOLD_SCENES, SMOOTH_SHADING_SCENES
-from station.restoration.restore_bundle import run_process
+from station.restoration.restore_bundle import restore_bundle
 
 TITLE = "Shading correction (paper Fig. 9): PSNR against the unshaded control, dB"
 DESCRIPTION = """\
@@ -53,7 +53,7 @@ def run() -> list[dict[str, object]]:
             for variant, shading in VARIANTS.items():
                 options = RestoreOptions(flatten=False, shading_options=shading)
                 start = time.perf_counter()
-                result = run_process(bundle.path, folder / f"out-{name}-{variant}", options)
+                result = restore_bundle(bundle.path, folder / f"out-{name}-{variant}", options)
                 seconds = time.perf_counter() - start
                 after = read_rgb(result.restored)
                 after_gain = psnr(gain_fitted(after, control, mask), control, mask)

@@ -1,4 +1,5 @@
-"""`python -m bench.pictures`: the README's before/after pictures of one simulated scene."""
+"""`python -m bench.pictures`: the before/after pictures of one simulated scene in docs/
+(shown in docs/algorithm.md)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import numpy as np
 
 from bench.scene_bundles import make_bundle, read_rgb
 from processing.pipeline import RestoreOptions
-from station.restoration.restore_bundle import run_process
+from station.restoration.restore_bundle import restore_bundle
 
 SCENE = "map-folds"
 DOCS = Path(__file__).resolve().parent.parent / "docs"
@@ -31,7 +32,7 @@ def main() -> None:
         _save("input", read_rgb(bundle.path / "still.png"))
         _save("flat-truth", read_rgb(bundle.path / "ground_truth" / "flat.png"))
         out = Path(tmp) / "out"
-        run_process(bundle.path, out, RestoreOptions(), save_intermediates=True)
+        restore_bundle(bundle.path, out, RestoreOptions(), save_intermediates=True)
         _save("restored", read_rgb(out / "restored.tif"))
         edges = cv2.imread(str(out / "intermediates" / "illumination_edges.png"), 0) > 0
         edges = cv2.dilate(edges.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
@@ -39,7 +40,7 @@ def main() -> None:
         overlay[edges] = (1.0, 0.1, 0.1)
         _save("illumination-edges", overlay)
         geometric = Path(tmp) / "geometric"
-        run_process(bundle.path, geometric, RestoreOptions(shading=False))
+        restore_bundle(bundle.path, geometric, RestoreOptions(shading=False))
         _save("geometry-only", read_rgb(geometric / "restored.tif"))
 
 

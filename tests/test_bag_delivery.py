@@ -90,10 +90,10 @@ def test_the_mesh_and_previews_of_a_real_restoration_are_in_the_bag(tmp_path: Pa
 
     from processing.pipeline import RestoreOptions
     from sim.bundle import write_bundle
-    from station.restoration.restore_bundle import run_process
+    from station.restoration.restore_bundle import restore_bundle
 
     bundle = write_bundle("checker-curl", tmp_path / "bundle", still_size=(384, 256))
-    run_process(bundle, tmp_path / "restored", RestoreOptions(), save_intermediates=True)
+    restore_bundle(bundle, tmp_path / "restored", RestoreOptions(), save_intermediates=True)
     watch = tmp_path / "watch"
     watch.mkdir()
     bag = deliver(SCAN, bundle, tmp_path / "restored", watch)

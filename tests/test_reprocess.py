@@ -12,14 +12,14 @@ from processing.pipeline import RestoreOptions
 from sim.bundle import write_bundle
 from station.formats.bag import deliver
 from station.restoration.reprocess import reprocess
-from station.restoration.restore_bundle import run_process
+from station.restoration.restore_bundle import restore_bundle
 
 
 @pytest.fixture(scope="module")
 def delivered(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("reprocess")
     bundle = write_bundle("checker-curl", root / "bundle", still_size=(384, 256))
-    run_process(bundle, root / "restored", RestoreOptions())
+    restore_bundle(bundle, root / "restored", RestoreOptions())
     watch = root / "watch"
     watch.mkdir()
     scan = {"scan_id": "20261214T120000-0000abcd", "title": "Curl", "operator": "J. Smith",

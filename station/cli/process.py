@@ -7,7 +7,7 @@ import json
 
 from processing.pipeline import RestoreOptions
 from processing.shading import ShadingOptions
-from station.restoration.restore_bundle import run_process
+from station.restoration.restore_bundle import restore_bundle
 
 
 def restore_options(args: argparse.Namespace) -> RestoreOptions:
@@ -28,6 +28,7 @@ def restore_options(args: argparse.Namespace) -> RestoreOptions:
 
 
 def run(args: argparse.Namespace) -> int:
-    result = run_process(args.bundle, args.output, restore_options(args), args.save_intermediates)
+    result = restore_bundle(args.bundle, args.output, restore_options(args),
+                            args.save_intermediates)
     print(json.dumps({"restored": str(result.restored)}))
     return 0

@@ -31,7 +31,7 @@ from processing.pipeline import RestoreOptions
 from station.daemon.delivery import deliver_to_watch_folder, failure_reason
 from station.daemon.job_queue import Job
 from station.formats.folder_transfer import pack_folder, unpack_folder
-from station.restoration.restore_bundle import run_process
+from station.restoration.restore_bundle import restore_bundle
 from station.runtime.config import StationConfig
 from station.runtime.home import StationHome
 from station.runtime.lifecycle import running
@@ -152,7 +152,7 @@ class Worker:
                     log.warning("%s: progress not sent: %s", self.name, exc)
         try:
             if self.config.remote is None:
-                run_process(Path(job.bundle), work, RestoreOptions(), save_intermediates=True,
+                restore_bundle(Path(job.bundle), work, RestoreOptions(), save_intermediates=True,
                             on_stage=on_stage)
                 on_stage("delivering")
                 return deliver_to_watch_folder(job, work, self.home, self.config)
@@ -160,7 +160,7 @@ class Worker:
                                           timeout_s=TRANSFER_S)
             bundle = unpack_folder(payload or b"", work / "bundle",
                                    f"{self.endpoint}: the bundle of {scan_id}")
-            run_process(bundle, work / "restored", RestoreOptions(), save_intermediates=True,
+            restore_bundle(bundle, work / "restored", RestoreOptions(), save_intermediates=True,
                         on_stage=on_stage)
             on_stage("delivering")
             reply, _ = self.client.call("deliver", scan_id=scan_id, worker=self.name,

@@ -16,7 +16,7 @@ import bagit
 from processing.errors import InputError
 from processing.pipeline import RestoreOptions
 from station.formats.bag import deliver
-from station.restoration.restore_bundle import run_process
+from station.restoration.restore_bundle import restore_bundle
 
 
 def next_version(watch: Path, scan_id: str) -> str:
@@ -47,7 +47,7 @@ def reprocess(bag_path: Path, work_root: Path | None = None) -> Path:
     raw = bag_path / "data" / "raw"
     with tempfile.TemporaryDirectory(dir=work_root) as work:
         restored = Path(work) / "restored"
-        run_process(raw, restored, RestoreOptions(), save_intermediates=True)
+        restore_bundle(raw, restored, RestoreOptions(), save_intermediates=True)
         return deliver(scan, raw, restored, bag_path.parent)
 
 

@@ -1,4 +1,5 @@
-"""`station process`: restore a scan bundle into OUTDIR/restored.tif without partial output."""
+"""Restoring a scan bundle into OUTDIR/restored.tif and report.json, without partial output
+(`station process`, the workers, `station reprocess`)."""
 
 from __future__ import annotations
 
@@ -98,7 +99,7 @@ def _publish(staging: Path, outdir: Path) -> None:
         os.replace(staging / name, target)
 
 
-def run_process(
+def restore_bundle(
     bundle_dir: Path, outdir: Path, options: RestoreOptions, save_intermediates: bool = False,
     on_stage: Callable[[str], object] = lambda _: None,
 ) -> ProcessOutput:

@@ -334,8 +334,9 @@ class SweepRun:
             now = time.monotonic()
             if now >= next_poll:
                 reply, _ = self.rig.pantilt.call("position")
-                if process and "tilt_deg" in reply.result:
-                    self._positions.append((time.monotonic(), float(reply.result["tilt_deg"])))
+                if process and "tilt_deg" in reply.result:  # at the time the driver read it
+                    read_at = float(reply.result.get("time", time.monotonic()))
+                    self._positions.append((read_at, float(reply.result["tilt_deg"])))
                 if not reply.result["moving"]:
                     if process:
                         self._process_queued(time.monotonic(), intake, stats)
