@@ -14,7 +14,7 @@ from processing.errors import InputError
 from sim.calibration_set import calibration_errors, render_calibration_set, write_calibration_set
 from sim.rig_cameras import video_cameras
 from sim.still_camera import still_camera
-from station.calibrate.board_images import run_calibrate
+from station.cli.calibrate import calibrate as run_calibrate
 from station.cli.parsers import add_calibrate_parser
 
 BOARD = "chessboard:9x6:20"

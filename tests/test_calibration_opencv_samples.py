@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from calibration.calibration_file import load_calibration
-from station.calibrate.board_images import run_calibrate
+from station.cli.calibrate import calibrate as run_calibrate
 from station.cli.parsers import add_calibrate_parser
 
 SAMPLES = Path("/usr/share/doc/opencv-doc/examples/data")

@@ -21,7 +21,6 @@ the view is skipped.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -116,31 +115,36 @@ def _opencv_failure(source: str, error: cv2.error) -> InputError:
     return InputError(source, f"OpenCV could not calibrate: {lines[-1] if lines else error}")
 
 
-def run_stereo(args: argparse.Namespace) -> dict[str, object]:
-    """``station calibrate stereo``: write calibration.json; returns the summary."""
-    board = _multi_camera_board(args.board)
-    left_paths = _paths(args.left, "--left")
-    right_paths = _paths(args.right, "--right", left_paths, "--left")
-    table = _table_index(left_paths, args.table_view)
-    left_views, left_size = _views(left_paths, board)
-    right_views, right_size = _views(right_paths, board)
+def calibrate_stereo_pair(*, left: str, right: str, board: str, output: Path,
+                          table_view: str | None = None, yaml: Path | None = None
+                          ) -> dict[str, object]:
+    """``station calibrate stereo``: the video pair from board images (globs ``left`` and
+    ``right``, paired by sorted name), written to ``output`` (and OpenCV ``yaml``); returns the
+    summary."""
+    _check_outputs(output, yaml)
+    spec = _multi_camera_board(board)
+    left_paths = _paths(left, "--left")
+    right_paths = _paths(right, "--right", left_paths, "--left")
+    table = _table_index(left_paths, table_view)
+    left_views, left_size = _views(left_paths, spec)
+    right_views, right_size = _views(right_paths, spec)
     _same_size(right_views, right_size, left_size, "the left images' size")
     try:
-        stereo = calibrate_stereo(left_views, right_views, board, (left_size, right_size), table)
+        stereo = calibrate_stereo(left_views, right_views, spec, (left_size, right_size), table)
     except cv2.error as exc:
         raise _opencv_failure("--left/--right", exc) from None
-    report = stereo_report(stereo, board, left_views, right_views)
+    report = stereo_report(stereo, spec, left_views, right_views)
     rms = {"left": stereo.left_mono.rms, "right": stereo.right_mono.rms, "stereo": stereo.rms}
     cameras = {"left": stereo.left, "right": stereo.right}
     document = calibration_document(cameras, rms)
     document["validation"] = {"stereo": report}
-    _write_json(args.output, document)
-    if args.yaml is not None:
-        write_opencv_yaml(args.yaml, cameras)
+    _write_json(output, document)
+    if yaml is not None:
+        write_opencv_yaml(yaml, cameras)
     print(format_report(report))
     summary = report["stereo"]
     return _finite({
-        "calibration": str(args.output),
+        "calibration": str(output),
         "rms": rms,
         "baseline_mm": summary["baseline_mm"],
         "epipolar_rms_px": summary["epipolar_rms_px"],
@@ -156,30 +160,36 @@ def _stereo_input(path: Path) -> tuple[dict[str, Camera], dict]:
     return cameras, read_json_file(path)
 
 
-def run_still(args: argparse.Namespace) -> dict[str, object]:
-    """``station calibrate still``: write calibration.json with the still camera added."""
-    board = _multi_camera_board(args.board)
-    cameras, previous = _stereo_input(args.stereo)
-    left, right = cameras["left"], cameras["right"]
-    still_paths = _paths(args.still, "--still")
-    left_paths = _paths(args.left, "--left", still_paths, "--still")
-    right_paths = _paths(args.right, "--right", still_paths, "--still")
-    still_views, still_size = _views(still_paths, board)
-    left_views, left_size = _views(left_paths, board)
-    right_views, right_size = _views(right_paths, board)
-    _same_size(left_views, left_size, left.size, f"{args.stereo} cameras.left.size")
-    _same_size(right_views, right_size, right.size, f"{args.stereo} cameras.right.size")
+def register_still_camera(*, still: str, left: str, right: str, stereo: Path, board: str,
+                          output: Path, intrinsics: str | None = None,
+                          yaml: Path | None = None) -> dict[str, object]:
+    """``station calibrate still``: the still camera from board images (globs ``still``,
+    ``left``, ``right`` taken together, matched by sorted name; ``intrinsics``: more still
+    images for its intrinsics only) registered into the ``stereo`` calibration, written to
+    ``output`` with the still camera added (and OpenCV ``yaml``); returns the summary."""
+    _check_outputs(output, yaml)
+    spec = _multi_camera_board(board)
+    cameras, previous = _stereo_input(stereo)
+    left_camera, right_camera = cameras["left"], cameras["right"]
+    still_paths = _paths(still, "--still")
+    left_paths = _paths(left, "--left", still_paths, "--still")
+    right_paths = _paths(right, "--right", still_paths, "--still")
+    still_views, still_size = _views(still_paths, spec)
+    left_views, left_size = _views(left_paths, spec)
+    right_views, right_size = _views(right_paths, spec)
+    _same_size(left_views, left_size, left_camera.size, f"{stereo} cameras.left.size")
+    _same_size(right_views, right_size, right_camera.size, f"{stereo} cameras.right.size")
     extra: list[View] = []
-    if args.intrinsics is not None:
-        extra, extra_size = _views(_paths(args.intrinsics, "--intrinsics"), board)
+    if intrinsics is not None:
+        extra, extra_size = _views(_paths(intrinsics, "--intrinsics"), spec)
         _same_size(extra, extra_size, still_size, "the --still images' size")
     try:
-        mono = calibrate_mono(still_views + extra, board, still_size, "--still")
-        registration = register_still(mono, still_views, left_views, right_views, board,
-                                      left, right)
+        mono = calibrate_mono(still_views + extra, spec, still_size, "--still")
+        registration = register_still(mono, still_views, left_views, right_views, spec,
+                                      left_camera, right_camera)
     except cv2.error as exc:
         raise _opencv_failure("--still", exc) from None
-    report = still_report(registration, board, still_views + extra)
+    report = still_report(registration, spec, still_views + extra)
     validation = previous.get("validation")
     stereo_validation = validation.get("stereo") if isinstance(validation, dict) else None
     if isinstance(stereo_validation, dict) and "world_frame" in stereo_validation:
@@ -189,12 +199,12 @@ def run_still(args: argparse.Namespace) -> dict[str, object]:
     document = calibration_document(out_cameras, rms)
     document["validation"] = {**({"stereo": stereo_validation} if stereo_validation else {}),
                               "still": report}
-    _write_json(args.output, document)
-    if args.yaml is not None:
-        write_opencv_yaml(args.yaml, out_cameras)
+    _write_json(output, document)
+    if yaml is not None:
+        write_opencv_yaml(yaml, out_cameras)
     print(format_report(report))
     return _finite({
-        "calibration": str(args.output),
+        "calibration": str(output),
         "rms": rms,
         "still_mono_rms_px": mono.rms,
         "views_used": len(registration.triples),
@@ -202,16 +212,8 @@ def run_still(args: argparse.Namespace) -> dict[str, object]:
     })
 
 
-def _check_outputs(args: argparse.Namespace) -> None:
+def _check_outputs(output: Path, yaml: Path | None) -> None:
     """Refuse unusable output paths before any calibration work is done."""
-    for option, path in (("-o", args.output), ("--yaml", args.yaml)):
+    for option, path in (("-o", output), ("--yaml", yaml)):
         if path is not None and Path(path).is_dir():
             raise InputError(path, f"is a directory; {option} names the file to write")
-
-
-def run_calibrate(args: argparse.Namespace) -> dict[str, object]:
-    """Run the parsed ``calibrate`` subcommand; returns the JSON summary to print last."""
-    _check_outputs(args)
-    if args.calibrate_kind == "stereo":
-        return run_stereo(args)
-    return run_still(args)
