@@ -16,7 +16,7 @@ import time
 from datetime import date
 from pathlib import Path
 
-from bench.docs_page import PAGE, machine_description, measurement, update_page
+from bench.docs_page import PAGE, load_average, machine_description, measurement, update_page
 from bench.table import markdown_tables
 
 BENCHMARKS = {
@@ -48,21 +48,24 @@ def main() -> int:
         parser.error(f"unknown benchmark {unknown[0]!r}; choose from {', '.join(BENCHMARKS)}")
     modules = {name: importlib.import_module(path) for name, path in BENCHMARKS.items()}
     OUT.mkdir(exist_ok=True)
-    machine = machine_description()  # the load average before this run adds its own
+    machine = machine_description()
     day = date.today()
     sections = [f"Measured {day.isoformat()} on {machine}"]
     for name in names:
         module = modules[name]
+        load_before = load_average()
         start = time.perf_counter()
         rows = module.run()
         seconds = time.perf_counter() - start
+        load = (load_before, load_average())
         tables = markdown_tables(rows)
-        text = f"### {module.TITLE}\n\n{tables}\n\n({seconds:.0f} s)"
+        text = (f"### {module.TITLE}\n\n{tables}\n\n({seconds:.0f} s, load average "
+                f"{load[0]:.2f} before and {load[1]:.2f} after)")
         print(text, "\n", flush=True)
         sections.append(text)
         (OUT / "results.md").write_text("\n\n".join(sections) + "\n")
         if not args.no_docs:
-            update_page(modules, {name: measurement(tables, day, machine, seconds)})
+            update_page(modules, {name: measurement(tables, day, machine, seconds, load)})
     return 0
 
 

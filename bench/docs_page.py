@@ -48,8 +48,8 @@ page alone). Each section's text comes from its module in `bench/`.
 Unless a section says otherwise, the scenes are simulated at the paper's scale: a 3072x2048
 still image of a 280x200 mm page, and a cloud at 0.6 mm spacing with 0.05 mm noise along the
 surface normal and 0.1 % outliers 3-10 mm off the page. Each measurement names the machine and
-its load average (1 minute) when the run started: times measured while other work shares the
-cores are upper bounds."""
+its load average (over 1 minute) before and after the benchmark: a load well above what the
+benchmark itself adds means other work shared the cores, and its times are upper bounds."""
 
 
 def _cpu_model() -> str:
@@ -64,19 +64,25 @@ def _cpu_model() -> str:
 
 
 def machine_description() -> str:
-    """The machine a run measures on: system, architecture, cores, processor, Python, and the
-    load average (1 minute) now."""
+    """The machine a run measures on: system, architecture, cores, processor and Python."""
     cpu = _cpu_model()
     return (f"{platform.system()} {platform.machine()}, {os.cpu_count()} cores"
-            f"{f' ({cpu})' if cpu else ''}, Python {platform.python_version()}, "
-            f"load average {os.getloadavg()[0]:.2f}")
+            f"{f' ({cpu})' if cpu else ''}, Python {platform.python_version()}")
 
 
-def measurement(tables: str, day: date, machine: str, seconds: float | None = None) -> str:
-    """A section's measurement: when, on what, how long the benchmark ran (if known), then its
-    tables (bench.table.markdown_tables)."""
+def load_average() -> float:
+    """The system's load average over the last minute."""
+    return os.getloadavg()[0]
+
+
+def measurement(tables: str, day: date, machine: str, seconds: float | None = None,
+                load: tuple[float, float] | None = None) -> str:
+    """A section's measurement: when, on what, how long the benchmark ran and the load average
+    before and after it (when known), then its tables (bench.table.markdown_tables)."""
     took = "" if seconds is None else f"; the benchmark took {seconds:.0f} s"
-    return f"Measured {day.isoformat()} on {machine}{took}.\n\n{tables}"
+    loaded = "" if load is None else \
+        f", load average {load[0]:.2f} before and {load[1]:.2f} after"
+    return f"Measured {day.isoformat()} on {machine}{took}{loaded}.\n\n{tables}"
 
 
 def section(name: str, module: ModuleType, measured: str | None) -> str:

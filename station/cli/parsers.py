@@ -193,7 +193,8 @@ def add_daemon_parsers(subparsers: argparse._SubParsersAction) -> None:
                                  help="the worker's name, e.g. worker-1")
 
 
-HOME_HELP = "station home directory (default: $STATION_HOME, else ~/.local/share/station)"
+HOME_HELP = ("station home directory (default: $STATION_HOME, else $XDG_DATA_HOME/station, "
+             "else ~/.local/share/station)")
 
 
 def home_option() -> argparse.ArgumentParser:

@@ -256,7 +256,8 @@ class JobQueue(ClosedOnExit):
             self._set(scan_id, state="queued", attempts=0, reason=None)
 
     def cancel(self, scan_id: str) -> None:
-        """Withdraw a queued scan (a processing one finishes first)."""
+        """Withdraw a queued or failed scan; a scan being swept or processed cannot be
+        cancelled (ValueError saying so)."""
         scan = self.get(scan_id)
         if scan is None:
             raise KeyError(scan_id)
