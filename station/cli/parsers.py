@@ -70,7 +70,8 @@ def add_calibrate_parser(subparsers: argparse._SubParsersAction) -> None:
     board_help = ("chessboard:COLSxROWS:SQUARE_MM (inner corners) or "
                   "charuco:COLSxROWS:SQUARE_MM:MARKER_MM[:DICTIONARY][:legacy] (squares)")
 
-    stereo = kinds.add_parser("stereo", help="calibrate the video pair into calibration.json")
+    stereo = kinds.add_parser("stereo", help="calibrate the video pair into calibration.json",
+                              parents=[home_option()])
     stereo.add_argument("--left", required=True, metavar="GLOB", help="left camera images")
     stereo.add_argument("--right", required=True, metavar="GLOB",
                         help="right camera images, paired with --left by sorted file name")
@@ -81,7 +82,8 @@ def add_calibrate_parser(subparsers: argparse._SubParsersAction) -> None:
                              "world frame (default: the left camera frame)")
     stereo.add_argument("--yaml", type=Path, metavar="FILE", help="also write OpenCV YAML")
 
-    still = kinds.add_parser("still", help="register the still camera into a stereo calibration")
+    still = kinds.add_parser("still", help="register the still camera into a stereo calibration",
+                             parents=[home_option()])
     still.add_argument("--still", required=True, metavar="GLOB",
                        help="still camera images of the board, taken with --left and --right")
     still.add_argument("--left", required=True, metavar="GLOB",

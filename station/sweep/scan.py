@@ -20,6 +20,7 @@ from typing import Any
 import cv2
 import numpy as np
 import zmq
+from pydantic import ValidationError
 
 from calibration.calibration_file import load_calibration
 from processing.camera import Camera
@@ -28,7 +29,7 @@ from processing.json_input import read_json_file
 from processing.point_colours import point_colours
 from station.formats.scan_bundle_writer import scan_document, write_scan_bundle
 from station.formats.sweep_recorder import SweepRecorder
-from station.runtime.config import StationConfig, config_or_default
+from station.runtime.config import StationConfig, SweepConfig, config_or_default
 from station.runtime.home import DRIVERS, RIG_FORMAT, StationHome
 from station.runtime.sockets import RequestClient, StatusMonitor, StatusPublisher, open_socket
 from station.sweep.plan import describe, sweep_plan
@@ -164,9 +165,14 @@ def run_sweep(config_path: Path | None, home: StationHome, *, title: str,
     raw ``recording``), the configuration's mode and stripe count overridden if given; with
     ``dry_run`` the plan's steps instead."""
     config = config_or_default(config_path)
-    overrides = {k: v for k, v in (("mode", mode), ("stripes", stripes)) if v}
+    overrides = {k: v for k, v in (("mode", mode), ("stripes", stripes)) if v is not None}
     if overrides:
-        config = config.model_copy(update={"sweep": config.sweep.model_copy(update=overrides)})
+        try:
+            sweep = SweepConfig.model_validate({**config.sweep.model_dump(), **overrides})
+        except ValidationError as exc:
+            first = exc.errors()[0]
+            raise InputError(f"--{first['loc'][0]}", first["msg"]) from None
+        config = config.model_copy(update={"sweep": sweep})
     if dry_run:
         tilts = tilt_range(config, home)
         return {"plan": describe(sweep_plan(config.sweep, tilts, config.video["left"].fps)),
