@@ -148,9 +148,10 @@ def close_socket(socket: zmq.Socket) -> None:
         authenticator.stop()
 
 
-def receive(socket: zmq.Socket) -> tuple[Any, memoryview | None] | None:
-    """The next message of ``socket`` (ready to read), or None if it was malformed (logged)."""
-    parts = socket.recv_multipart(copy=False)
+def receive(socket: zmq.Socket, flags: int = 0) -> tuple[Any, memoryview | None] | None:
+    """The next message of ``socket`` (ready to read), or None if it was malformed (logged).
+    With ``flags=zmq.NOBLOCK``, zmq.Again when there is none after all."""
+    parts = socket.recv_multipart(flags=flags, copy=False)
     try:
         return decode(parts)
     except MessageError as exc:
@@ -220,7 +221,10 @@ class ControlServer:
         """Handle at most one request arriving within ``timeout_s``; True if one was handled."""
         if not self.socket.poll(int(timeout_s * 1000)):
             return False
-        received = receive(self.socket)
+        try:
+            received = receive(self.socket, zmq.NOBLOCK)
+        except zmq.Again:  # what the poll saw was dropped by the socket: no REQ envelope
+            return False
         if received is None or not isinstance(received[0], Request):
             self._reply(0, ok=False, error="malformed or unexpected message")
             return True
