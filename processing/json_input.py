@@ -21,16 +21,46 @@ def _finite_float(text: str) -> float:
     return value
 
 
+def _lone_surrogate(document: Any) -> str | None:
+    """The first string (key or value) of a parsed document that holds a lone surrogate,
+    which JSON's \\uXXXX escapes allow but no UTF-8 output can carry."""
+    pending = [document]
+    while pending:
+        item = pending.pop()
+        if isinstance(item, dict):
+            pending.extend(item.keys())
+            pending.extend(item.values())
+        elif isinstance(item, list):
+            pending.extend(item)
+        elif isinstance(item, str):
+            try:
+                item.encode("utf-8")
+            except UnicodeEncodeError:
+                return item
+    return None
+
+
 def read_json_file(path: Path) -> Any:
-    """Parse a JSON file, rejecting NaN and Infinity; InputError if missing or malformed."""
+    """Parse a UTF-8 JSON file, rejecting NaN and Infinity, lone surrogates and nesting deeper
+    than Python's recursion limit; InputError naming the file if missing or malformed."""
     path = Path(path)
     try:
-        text = path.read_text()
+        data = path.read_bytes()
     except FileNotFoundError:
         raise InputError(path, "missing") from None
     except OSError as exc:
         raise InputError(path, f"cannot read: {exc.strerror or exc}") from None
     try:
-        return json.loads(text, parse_constant=_reject_constant, parse_float=_finite_float)
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(path, f"not UTF-8 text (byte {exc.start})") from None
+    try:
+        document = json.loads(text, parse_constant=_reject_constant, parse_float=_finite_float)
+    except RecursionError:
+        raise InputError(path, "malformed JSON: nested too deeply") from None
     except ValueError as exc:
         raise InputError(path, f"malformed JSON: {exc}") from None
+    odd = _lone_surrogate(document)
+    if odd is not None:
+        raise InputError(path, f"malformed JSON: a lone surrogate in the string {odd!r}")
+    return document

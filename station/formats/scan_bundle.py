@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,7 @@ from processing.errors import InputError
 from processing.json_input import read_json_file
 
 SCAN_FORMAT = "scanstation-scan/1"
+SCAN_ID_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,127}")
 STILL_NAMES = ("still.tif", "still.tiff", "still.png")
 
 
@@ -50,7 +52,17 @@ def load_scan_json(path: Path) -> dict[str, Any]:
     for key in ("scan_id", "title", "created"):
         if not isinstance(document.get(key), str):
             raise InputError(path, f"{key} must be a string")
+    check_scan_id(document["scan_id"], f"{path}: scan_id")
     return document
+
+
+def check_scan_id(scan_id: str, where: object) -> str:
+    """``scan_id`` if it is safe as one folder's name (SCAN_ID_PATTERN: letters, digits, and
+    ``.``, ``_``, ``-`` after the first), else an InputError naming ``where``."""
+    if not SCAN_ID_PATTERN.fullmatch(scan_id):
+        raise InputError(where, f"{scan_id!r} is not a scan id (letters, digits, '.', '_' and "
+                                "'-', starting with a letter or digit, at most 128)")
+    return scan_id
 
 
 def _as_rgb(image: np.ndarray, path: Path) -> np.ndarray:

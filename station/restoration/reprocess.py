@@ -16,6 +16,7 @@ import bagit
 from processing.errors import InputError
 from processing.pipeline import RestoreOptions
 from station.formats.bag import deliver
+from station.formats.scan_bundle import check_scan_id
 from station.restoration.restore_bundle import restore_bundle
 
 
@@ -37,7 +38,8 @@ def reprocess(bag_path: Path, work_root: Path | None = None) -> Path:
     except (bagit.BagError, bagit.BagValidationError) as exc:
         raise InputError(bag_path, f"not a valid bag: {exc}") from None
     info = bag.info
-    original = str(info.get("External-Identifier", bag_path.name))
+    original = check_scan_id(str(info.get("External-Identifier", bag_path.name)),
+                             f"{bag_path}: bag-info.txt External-Identifier")
     scan: dict[str, Any] = {"scan_id": next_version(bag_path.parent, original),
                             "title": info.get("Title", original),
                             "operator": info.get("Contact-Name"),
