@@ -106,22 +106,28 @@ class SimulatedPtpCamera:
 
     ``packet_size``: bytes per bulk-in transfer of a data phase (a phase that fills its last
     packet is followed by an empty transfer, as a USB zero-length packet). ``image_size``: the
-    (width, height) reported in ObjectInfo, when known.
+    (width, height) reported in ObjectInfo, when known. ``clock`` (default ``time.monotonic``)
+    times the captures; a test's fake clock makes a capture finish only when it is advanced.
+    ``data_out_wait_s``: how long a command with a data-out phase waits for its data.
     """
 
     def __init__(self, capture_image: Callable[[], bytes], *, capture_latency_s: float = 0.5,
                  time_scale: float = 1.0, packet_size: int = 4096,
                  image_size: tuple[int, int] | None = None, serial_number: str = "SIM-0001",
-                 emit_events: bool = True, busy_requests: int = 0) -> None:
+                 emit_events: bool = True, busy_requests: int = 0,
+                 clock: Callable[[], float] = time.monotonic,
+                 data_out_wait_s: float = DATA_OUT_WAIT_S) -> None:
         if time_scale <= 0 or packet_size <= 0:
             raise ValueError("time_scale and packet_size must be positive")
         self.capture_image = capture_image
         self.capture_delay_s = capture_latency_s / time_scale
+        self._clock = clock
         self.packet_size = packet_size
         self.image_size = image_size or (0, 0)
         self.serial_number = serial_number
         self.emit_events = emit_events
         self.busy_left = busy_requests
+        self.data_out_wait_s = data_out_wait_s
         self.busy_answers = 0
         self.date_time = "20260101T120000"
         self.objects: dict[int, tuple[ObjectInfo, bytes]] = {}
@@ -170,12 +176,12 @@ class SimulatedPtpCamera:
         while not self.link.closed.is_set():
             wait = POLL_S
             if self._capture_due is not None:
-                wait = max(0.0, min(wait, self._capture_due - time.monotonic()))
+                wait = max(0.0, min(wait, self._capture_due - self._clock()))
             try:
                 raw = self.link.bulk_out.get(timeout=wait)
             except queue.Empty:
                 raw = None
-            if self._capture_due is not None and time.monotonic() >= self._capture_due:
+            if self._capture_due is not None and self._clock() >= self._capture_due:
                 self._finish_capture()
             if raw is not None:
                 self._handle(raw)
@@ -225,7 +231,7 @@ class SimulatedPtpCamera:
 
     def _receive_data_out(self, command: Container) -> bytes | None:
         try:
-            data = unpack_container(self.link.bulk_out.get(timeout=DATA_OUT_WAIT_S))
+            data = unpack_container(self.link.bulk_out.get(timeout=self.data_out_wait_s))
         except (queue.Empty, PtpProtocolError):
             return None
         if data.kind is not ContainerType.DATA or \
@@ -291,7 +297,7 @@ class SimulatedPtpCamera:
             return ResponseCode.InvalidStorageID, (), None
         if self._capture_due is not None:
             return ResponseCode.DeviceBusy, (), None
-        self._capture_due = time.monotonic() + self.capture_delay_s
+        self._capture_due = self._clock() + self.capture_delay_s
         self._capture_transaction_id = transaction_id
         return ResponseCode.OK, (), None
 

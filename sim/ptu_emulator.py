@@ -26,7 +26,9 @@ Simplifications: a halt stops at once, and a new target or speed while moving st
 profile from the current position at the base speed. ``time_scale`` runs the unit's clock
 faster than real time (10: every motion takes a tenth of the real time). ``state(at)`` gives
 the pan/tilt angles and laser state at a ``time.monotonic()`` instant, for other simulated
-devices; instants before the latest command are answered from the latest motion.
+devices; instants before the latest command are answered from the latest motion. ``clock``
+replaces ``time.monotonic`` and ``sleep`` the wait of ``A`` until the motion ends (a test's
+fake clock, whose ``sleep`` advances it, makes every motion's timing exact).
 """
 
 from __future__ import annotations
@@ -166,6 +168,8 @@ class PtuEmulator:
         aux_command: str = "XO",
         relay_on: bytes | None = None,
         relay_off: bytes | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], object] | None = None,
     ) -> None:
         if not time_scale > 0:
             raise ValueError(f"time_scale must be positive, got {time_scale!r}")
@@ -187,7 +191,9 @@ class PtuEmulator:
         self._commands = self._command_table(aux_command.upper())
         self._lock = threading.Lock()
         self._stop = threading.Event()
-        self._epoch = time.monotonic()
+        self._clock = clock
+        self._sleep = self._stop.wait if sleep is None else sleep  # a real wait ends on close
+        self._epoch = clock()
         self._master, self._slave = _raw_pty()
         self.port = os.ttyname(self._slave)
         self._relay_master: int | None = None
@@ -207,7 +213,7 @@ class PtuEmulator:
 
     def state(self, at: float | None = None) -> PtuState:
         """Pan/tilt degrees and laser state at monotonic time ``at`` (default: now)."""
-        t = self._unit_time(time.monotonic() if at is None else at)
+        t = self._unit_time(self._clock() if at is None else at)
         with self._lock:
             pan, tilt = self._pan, self._tilt
             return PtuState(
@@ -348,7 +354,7 @@ class PtuEmulator:
 
     def _position(self, axis: Axis, value: int | None) -> str:
         """``PP``/``TP``: current position, or a new target within the limits (Sec. 4.3.1)."""
-        t = self._unit_time(time.monotonic())
+        t = self._unit_time(self._clock())
         if value is None:
             current = round(axis.position(t))
             return self._result(current, f"Current {axis.name} position is {current}")
@@ -372,7 +378,7 @@ class PtuEmulator:
         if value < axis.lower:
             return f"! {axis.name} speed cannot be less than {axis.lower} positions/sec"
         axis.speed = value
-        t = self._unit_time(time.monotonic())
+        t = self._unit_time(self._clock())
         if t < axis.finish():
             axis.move(axis.target, t)
         return "*"
@@ -391,13 +397,13 @@ class PtuEmulator:
         if value is not None:
             return "! Illegal argument"
         with self._lock:
-            t = self._unit_time(time.monotonic())
+            t = self._unit_time(self._clock())
             for axis in (self._pan, self._tilt):
                 if axis.pending is not None:
                     axis.move(axis.pending, t)
                     axis.pending = None
             finish = max(self._pan.finish(), self._tilt.finish())
-        self._stop.wait(max(finish - t, 0.0) / self.time_scale)
+        self._sleep(max(finish - t, 0.0) / self.time_scale)
         return "*"
 
     def _set_slaved(self, slaved: bool) -> str:
@@ -407,7 +413,7 @@ class PtuEmulator:
 
     def _halt(self, axes: str) -> str:
         """``H``/``HP``/``HT``: stop the named axes where they are."""
-        t = self._unit_time(time.monotonic())
+        t = self._unit_time(self._clock())
         for letter, axis in (("P", self._pan), ("T", self._tilt)):
             if letter in axes:
                 axis.halt(t)

@@ -60,15 +60,21 @@ class RigSample:
 
 
 class RigStateWriter:
-    """Samples ``state(time.monotonic())`` every ``period_s`` into the file ``path``."""
+    """Samples ``state(clock())`` every ``period_s`` into the file ``path``.
+
+    ``clock`` (default ``time.monotonic``) gives each sample's time; a sample is written only
+    once the clock has moved on from the previous one, so a test's fake clock decides when
+    (and at which instants) the samples are taken, while the period is always real time.
+    """
 
     def __init__(self, path: str | os.PathLike[str], state: Callable[[float], PtuState],
-                 period_s: float = 0.002) -> None:
+                 period_s: float = 0.002, clock: Callable[[], float] = time.monotonic) -> None:
         if not period_s > 0:
             raise ValueError(f"period_s must be positive, got {period_s!r}")
         self.path = Path(path)
         self.period_s = period_s
         self._state = state
+        self._clock = clock
         self._sequence = 0
         self._last = self._sample(None)
         self._map = self._create()
@@ -99,7 +105,7 @@ class RigStateWriter:
 
     def _sample(self, previous: RigSample | None) -> RigSample:
         """The current state, with rates from ``previous`` while the unit moves."""
-        t = time.monotonic()
+        t = self._clock()
         state = self._state(t)
         pan_rate = tilt_rate = 0.0
         if previous is not None and state.moving and t > previous.time:
@@ -122,8 +128,10 @@ class RigStateWriter:
             due = max(due + self.period_s, time.monotonic())
             if self._stop.wait(due - time.monotonic()):
                 return
-            self._last = self._sample(self._last)
-            self._write(self._last)
+            sample = self._sample(self._last)
+            if sample.time > self._last.time:  # nothing new while the clock stands still
+                self._last = sample
+                self._write(sample)
 
 
 class RigStateReader:
@@ -132,15 +140,19 @@ class RigStateReader:
     ``at(t)`` extrapolates from the latest sample by at most ``max_extrapolation_s`` either
     way, so a writer that has stopped leaves the angles where they were last seen moving to.
     A writer restarted under the same path (a new file renamed into place) is followed.
+    ``clock`` is the writer's clock (default ``time.monotonic``), which tells a stopped writer
+    from a late one; the waits themselves are real time.
     """
 
     def __init__(self, path: str | os.PathLike[str], max_extrapolation_s: float = 0.05,
-                 wait_s: float = 0.0, sample_wait_s: float = SAMPLE_WAIT_S) -> None:
+                 wait_s: float = 0.0, sample_wait_s: float = SAMPLE_WAIT_S,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         """Map ``path``, waiting up to ``wait_s`` for a writer that is starting to create it;
         ``at`` waits up to ``sample_wait_s`` for a late writer's sample."""
         self.path = os.fspath(path)
         self.max_extrapolation_s = max_extrapolation_s
         self.sample_wait_s = sample_wait_s
+        self._clock = clock
         deadline = time.monotonic() + wait_s
         while not os.path.exists(self.path) and time.monotonic() < deadline:
             time.sleep(0.02)
@@ -206,7 +218,7 @@ class RigStateReader:
         while sample.time < t and time.monotonic() < deadline:
             time.sleep(SAMPLE_POLL_S)
             fresher = self.latest()
-            if fresher.time == sample.time and time.monotonic() - sample.time > STALLED_S:
+            if fresher.time == sample.time and self._clock() - sample.time > STALLED_S:
                 break  # the writer has stopped: the angles stay where they were last seen
             sample = fresher
         reach = self.max_extrapolation_s

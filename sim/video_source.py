@@ -94,7 +94,9 @@ class SimulatedVideoSource(FrameSource):
     ``RigStateReader(path).at`` or ``PtuEmulator.state``); ``rig.origin`` is the laser unit's
     position. Frames come ``time_scale`` times faster than ``fps`` in monotonic time, as the
     emulator's motions do, so the ``fps`` attribute is ``fps * time_scale``. Sources with the
-    same ``start_time`` (default: when construction ends) share their slot times.
+    same ``start_time`` (default: when construction ends) share their slot times. ``clock``
+    and ``sleep`` are the monotonic time and the wait that ``read`` uses (a test gives a fake
+    clock whose ``sleep`` advances it).
     """
 
     numbered = True
@@ -102,7 +104,9 @@ class SimulatedVideoSource(FrameSource):
     def __init__(self, scene: Scene | str, camera: Camera,
                  laser_state: Callable[[float], PtuState], fps: float = 30.0,
                  time_scale: float = 1.0, rig: LaserRig = DEFAULT_RIG, seed: int | None = None,
-                 name: str = "simulated video camera", start_time: float | None = None) -> None:
+                 name: str = "simulated video camera", start_time: float | None = None,
+                 clock: Callable[[], float] = time.monotonic,
+                 sleep: Callable[[float], object] = time.sleep) -> None:
         if not (fps > 0 and time_scale > 0):
             raise ValueError(f"{name}: fps and time_scale must be positive")
         self.name = name
@@ -121,7 +125,8 @@ class SimulatedVideoSource(FrameSource):
         self._dn = np.empty((self.height, self.width), dtype=np.float32)
         self._next = 0
         self._closed = False
-        self.start_time = time.monotonic() if start_time is None else float(start_time)
+        self._clock, self._sleep = clock, sleep
+        self.start_time = clock() if start_time is None else float(start_time)
 
     def slot_time(self, index: int) -> float:
         """Monotonic time of frame slot ``index``."""
@@ -131,11 +136,11 @@ class SimulatedVideoSource(FrameSource):
         """The frame of the next slot (or, when late by more than a slot, of the latest)."""
         if self._closed:
             raise DeviceError(self.name, "the source is closed")
-        latest = math.floor((time.monotonic() - self.start_time) * self.fps)
+        latest = math.floor((self._clock() - self.start_time) * self.fps)
         index = max(self._next, latest)
         t = self.slot_time(index)
-        while (now := time.monotonic()) < t:
-            time.sleep(t - now)
+        while (now := self._clock()) < t:
+            self._sleep(t - now)
         self._next = index + 1
         return CapturedFrame(self.render(self._laser_state(t)), t, index)
 

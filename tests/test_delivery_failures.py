@@ -65,8 +65,8 @@ def queued_scan(home: StationHome, queue: JobQueue, title: str) -> tuple[str, Pa
 def work_until_settled(worker: Worker, queue: JobQueue, scan_id: str) -> str:
     """Let the worker take and process the scan until it is delivered or failed."""
     while (state := queue.get(scan_id).state) not in ("delivered", "failed"):
-        job = worker.client.call("take", worker=worker.name, session=worker.session)[0].result
-        assert job["scan_id"] == scan_id
+        job = worker._ask_for_job()
+        assert job is not None and job.scan_id == scan_id
         worker._work(job)
     return state
 

@@ -80,6 +80,7 @@ def test_bad_input_is_one_line_and_leaves_no_output(checker_folds, tmp_path, cap
     assert not out.exists()
 
 
+@pytest.mark.system
 def test_installed_entry_point_reports_errors_without_traceback(tmp_path):
     missing = tmp_path / "nothing-here"
     result = subprocess.run([sys.executable, "-m", "station.cli", "process", str(missing),

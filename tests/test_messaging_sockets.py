@@ -29,6 +29,8 @@ from station.runtime.sockets import (
     receive,
 )
 
+REPLY_S = 10.0  # a bound for a failure: the peers answer from a thread of this process
+
 
 @pytest.fixture
 def context():
@@ -68,7 +70,7 @@ def echo_handlers() -> dict:
 def test_requests_get_replies_errors_and_payloads(context, tmp_path: Path) -> None:
     endpoint = f"ipc://{tmp_path}/run/ctl"
     with serving(context, endpoint):
-        client = RequestClient(context, endpoint, "orchestrator", timeout_s=1.0)
+        client = RequestClient(context, endpoint, "orchestrator", timeout_s=REPLY_S)
         reply, payload = client.call("echo", value=3)
         assert reply.result == {"args": {"value": 3}} and payload is None
         reply, payload = client.call("image")
@@ -88,9 +90,11 @@ def test_a_silent_peer_times_out_and_a_late_one_is_still_reached(context, tmp_pa
     start = time.monotonic()
     with pytest.raises(PeerTimeoutError, match=r"ctl: no reply to echo within 0\.1 s"):
         client.call("echo")
-    assert time.monotonic() - start < 1.0
+    elapsed = time.monotonic() - start
+    # Two attempts of 0.1 s each, not of the default 2 s (which would take 4 s at least).
+    assert 0.2 <= elapsed < 2 * 2.0
     with serving(context, endpoint):
-        assert client.call("echo", timeout_s=1.0, n=1)[0].result == {"args": {"n": 1}}
+        assert client.call("echo", timeout_s=REPLY_S, n=1)[0].result == {"args": {"n": 1}}
     client.close()
 
 
@@ -101,11 +105,11 @@ def test_malformed_requests_get_an_error_and_the_server_carries_on(context, tmp_
         raw.connect(endpoint)
         for junk in (b"\x00\x01garbage", b'{"schema": "scanstation-msg/0"}'):
             raw.send(junk)
-            assert raw.poll(1000)
+            assert raw.poll(int(REPLY_S * 1000))
             reply, _ = receive(raw)
             assert not reply.ok and "malformed" in reply.error
         raw.close(0)
-        client = RequestClient(context, endpoint, "orchestrator", timeout_s=1.0)
+        client = RequestClient(context, endpoint, "orchestrator", timeout_s=REPLY_S)
         assert client.call("echo")[0].ok
         client.close()
 
@@ -132,8 +136,9 @@ def test_curve_refuses_an_unauthenticated_peer(context, tmp_path: Path) -> None:
     server_keys = CurveKeys(keys / "server.key_secret", clients_dir=allowed)
     with serving(context, "tcp://127.0.0.1:*", curve=server_keys) as server:
         endpoint = server.socket.getsockopt_string(zmq.LAST_ENDPOINT)
-        client = RequestClient(context, endpoint, "orchestrator", timeout_s=1.0, curve=CurveKeys(
-            keys / "client.key_secret", server_public_file=keys / "server.key"))
+        client = RequestClient(context, endpoint, "orchestrator", timeout_s=REPLY_S,
+                               curve=CurveKeys(keys / "client.key_secret",
+                                               server_public_file=keys / "server.key"))
         assert client.call("echo")[0].ok
         client.close()
         stranger = RequestClient(context, endpoint, "intruder", timeout_s=0.3, retries=0,
@@ -150,12 +155,14 @@ def test_heartbeats_are_heard_and_silence_is_noticed(context, tmp_path: Path) ->
     monitor = StatusMonitor(context, [endpoint])
     try:
         publisher.state = "running"
-        deadline = time.monotonic() + 3.0
+        before = time.monotonic()
+        deadline = before + 30.0  # a bound for a failure: a subscriber joins in milliseconds
         while "driver-left" not in monitor.heartbeats and time.monotonic() < deadline:
             publisher.heartbeat()
             monitor.poll(0.05)
         assert monitor.heartbeats["driver-left"].state == "running"
-        assert monitor.silent(["driver-left"], after_s=2.0) == []
+        assert before <= monitor.last_seen["driver-left"] <= time.monotonic()
+        assert monitor.silent(["driver-left"], after_s=60.0) == []
         assert monitor.silent(["driver-left"], after_s=0.0) == ["driver-left"]
         assert monitor.silent(["driver-right"], since=time.monotonic() - 3.0) == ["driver-right"]
     finally:
@@ -181,7 +188,7 @@ def test_frames_are_not_dropped_when_the_receiver_is_slow(context, tmp_path: Pat
     gaps, got = GapDetector(), 0
     try:
         while got < count:
-            assert receiver.poll(2000)
+            assert receiver.poll(int(REPLY_S * 1000))
             header, payload = receive(receiver)
             assert gaps.check(header.source, header.seq) == 0
             assert frame_array(header, payload)[0, 0] == header.index % 256

@@ -17,23 +17,25 @@ from processing.errors import InputError
 from sim.ptu_emulator import PtuEmulator
 
 TIME_SCALE = 10.0
+REPLY_TIMEOUT_S = 10.0  # a bound for a failure: the emulator's thread answers at once
 RELAY_ON = b"\xa0\x01\x01\xa2"
 RELAY_OFF = b"\xa0\x01\x00\xa1"
 
 
 @pytest.fixture
-def emulator():
-    with PtuEmulator(time_scale=TIME_SCALE) as emu:
+def emulator(clock):
+    """The emulated unit on the fake clock: a move takes no real time, and exactly its own."""
+    with PtuEmulator(time_scale=TIME_SCALE, clock=clock, sleep=clock.sleep) as emu:
         yield emu
 
 
 @pytest.fixture
 def unit(emulator):
-    with PanTiltUnit(emulator.port, timeout=0.5) as ptu:
+    with PanTiltUnit(emulator.port, timeout=REPLY_TIMEOUT_S) as ptu:
         yield ptu
 
 
-def wait_for(condition, seconds=1.0):
+def wait_for(condition, seconds=30.0):
     """Poll until ``condition()`` holds (for the relay, which does not answer)."""
     deadline = time.monotonic() + seconds
     while not condition():
@@ -54,11 +56,11 @@ def test_connect_sets_terse_feedback_without_echo_and_reads_the_axes(emulator, u
 
 
 def test_connect_switches_a_laser_left_on_off(emulator):
-    with serial.Serial(emulator.port, 9600, timeout=0.5) as raw:
+    with serial.Serial(emulator.port, 9600, timeout=REPLY_TIMEOUT_S) as raw:
         raw.write(b"XO1 ")
         assert raw.read_until(b"\n").endswith(b"*\r\n")
     assert emulator.state().laser_on
-    with PanTiltUnit(emulator.port):
+    with PanTiltUnit(emulator.port, timeout=REPLY_TIMEOUT_S):
         assert not emulator.state().laser_on
 
 
@@ -92,12 +94,15 @@ def test_bad_commands_give_the_units_message(unit):
     assert unit.position() == (0.0, 0.0)
 
 
-def test_a_move_takes_the_time_its_speed_gives(emulator, unit):
+def test_a_move_takes_the_time_its_speed_gives(emulator, unit, clock):
     unit.set_speed(10.0, 10.0)
-    start = time.monotonic()
+    start = clock()
     unit.move_to(20.0, -5.0)
-    elapsed = time.monotonic() - start
-    assert elapsed == pytest.approx(20.0 / 10.0 / TIME_SCALE, abs=0.06)
+    elapsed = clock() - start
+    # The pan move is the longer one; positions and speeds are whole numbers.
+    speed = unit.command("PS").number
+    assert elapsed == pytest.approx(unit.pan.target(20.0) / speed / TIME_SCALE, rel=1e-9)
+    assert elapsed == pytest.approx(20.0 / 10.0 / TIME_SCALE, abs=0.002)
     pan, tilt = unit.position()
     assert pan == pytest.approx(20.0, abs=unit.pan.resolution / 3600)
     assert tilt == pytest.approx(-5.0, abs=unit.tilt.resolution / 3600)
@@ -106,7 +111,7 @@ def test_a_move_takes_the_time_its_speed_gives(emulator, unit):
     assert not state.moving
 
 
-def test_fast_moves_ramp_up_from_the_base_speed(unit):
+def test_fast_moves_ramp_up_from_the_base_speed(unit, clock):
     accel = unit.command("PA").number
     base = unit.command("PB").number
     unit.set_speed(140.0, 140.0)
@@ -116,30 +121,30 @@ def test_fast_moves_ramp_up_from_the_base_speed(unit):
     peak = min(speed, math.sqrt(base**2 + accel * distance))
     ramp = (peak - base) / accel
     expected = 2 * ramp + (distance - (base + peak) * ramp) / peak
-    start = time.monotonic()
+    start = clock()
     unit.move_to(unit.pan.degrees(distance), 0.0)
-    elapsed = time.monotonic() - start
-    assert elapsed == pytest.approx(expected / TIME_SCALE, abs=0.04)
+    elapsed = clock() - start
+    assert elapsed == pytest.approx(expected / TIME_SCALE, rel=1e-9)
     assert elapsed > 1.4 * distance / speed / TIME_SCALE
 
 
-def test_position_while_moving_is_the_current_one(emulator, unit):
+def test_position_while_moving_is_the_current_one(emulator, unit, clock):
     unit.set_speed(10.0, 10.0)
     unit.move_to(20.0, 0.0, wait=False)
-    time.sleep(0.1)
+    clock.advance(0.1)  # half way: a second of the unit's time at 10 deg/s
     pan, _ = unit.position()
-    assert 5.0 < pan < 15.0
+    assert pan == pytest.approx(10.0, abs=0.05)
     state = emulator.state()
-    assert state.moving and state.pan_deg == pytest.approx(pan, abs=1.0)
-    assert emulator.state(at=time.monotonic() + 1.0).pan_deg == pytest.approx(20.0, abs=0.01)
+    assert state.moving and state.pan_deg == pytest.approx(pan, abs=0.01)
+    assert emulator.state(at=clock() + 1.0).pan_deg == pytest.approx(20.0, abs=0.01)
     unit.await_motion()
     assert unit.position()[0] == pytest.approx(20.0, abs=0.01)
 
 
-def test_slaved_mode_moves_only_on_await(emulator, unit):
+def test_slaved_mode_moves_only_on_await(emulator, unit, clock):
     unit.command("S")
     unit.command("PP", 500)
-    time.sleep(0.02)
+    clock.advance(0.02)
     assert not emulator.state().moving
     assert unit.position()[0] == 0.0
     unit.await_motion()
@@ -169,7 +174,7 @@ def test_laser_through_a_serial_relay(tmp_path):
     with PtuEmulator(time_scale=TIME_SCALE, relay_on=RELAY_ON, relay_off=RELAY_OFF) as emu:
         assert emu.relay_port is not None
         relay = SerialRelay(emu.relay_port, on=RELAY_ON, off=RELAY_OFF)
-        with PanTiltUnit(emu.port, laser=relay) as unit:
+        with PanTiltUnit(emu.port, timeout=REPLY_TIMEOUT_S, laser=relay) as unit:
             unit.laser(True)
             wait_for(lambda: emu.state().laser_on)
             unit.laser(False)
@@ -182,13 +187,14 @@ def test_laser_through_a_serial_relay(tmp_path):
 
 
 def test_close_turns_the_laser_off_after_an_error(emulator):
-    with pytest.raises(RuntimeError, match="scan failed"), PanTiltUnit(emulator.port) as unit:
+    with pytest.raises(RuntimeError, match="scan failed"), \
+            PanTiltUnit(emulator.port, timeout=REPLY_TIMEOUT_S) as unit:
         unit.laser(True)
         assert emulator.state().laser_on
         raise RuntimeError("scan failed")
     assert not emulator.state().laser_on
 
-    unit = PanTiltUnit(emulator.port)
+    unit = PanTiltUnit(emulator.port, timeout=REPLY_TIMEOUT_S)
     unit.laser(True)
     with pytest.raises(PtuError):
         unit.command("ZZ")

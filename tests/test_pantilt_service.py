@@ -2,52 +2,63 @@
 
 from __future__ import annotations
 
-import time
+from types import SimpleNamespace
 
 import pytest
 
+from drivers import pantilt_service
 from drivers.pantilt import PanTiltUnit
 from drivers.pantilt_service import PanTiltDevice
 from sim.ptu_emulator import PtuEmulator
 
 
 @pytest.fixture
-def device():
-    with PtuEmulator(time_scale=20.0) as emulator:
-        unit = PanTiltUnit(emulator.port)
+def device(clock, monkeypatch):
+    """The device, its lease and the emulated unit on one fake clock: a lease runs out when
+    the test moves the clock on, never because the machine was slow."""
+    monkeypatch.setattr(pantilt_service, "time", SimpleNamespace(monotonic=clock))
+    with PtuEmulator(time_scale=20.0, clock=clock, sleep=clock.sleep) as emulator:
+        unit = PanTiltUnit(emulator.port, timeout=10.0)
         device = PanTiltDevice(unit, default_lease_s=0.3)
         yield device, emulator
         device.close()
 
 
-def test_the_laser_goes_off_when_its_lease_runs_out(device) -> None:
+def test_the_laser_goes_off_when_its_lease_runs_out(device, clock) -> None:
     device, emulator = device
     assert device.laser(True)["laser"] == "on" and emulator.state().laser_on
+    clock.advance(0.29)
     device.idle()
     assert emulator.state().laser_on  # within the lease
-    time.sleep(0.35)
+    clock.advance(0.02)
     device.idle()
     assert not emulator.state().laser_on and device.detail()["laser"] == "off"
 
 
-def test_renewing_the_lease_keeps_the_laser_on(device) -> None:
+def test_renewing_the_lease_keeps_the_laser_on(device, clock) -> None:
     device, emulator = device
     for _ in range(4):
         device.laser(True, lease_s=0.2)
-        time.sleep(0.1)
+        clock.advance(0.15)
         device.idle()
     assert emulator.state().laser_on
+    clock.advance(0.1)  # 0.25 s since the last renewal
+    device.idle()
+    assert not emulator.state().laser_on
     with pytest.raises(ValueError, match="lease_s"):
         device.laser(True, lease_s=0)
 
 
-def test_moves_do_not_block_and_closing_switches_the_laser_off(device) -> None:
+def test_moves_do_not_block_and_closing_switches_the_laser_off(device, clock) -> None:
     device, emulator = device
     device.move(0.0, 5.0)
     assert device.position()["moving"]
-    deadline = time.monotonic() + 10
-    while device.position()["moving"] and time.monotonic() < deadline:
-        time.sleep(0.02)
+    start = clock()
+    while device.position()["moving"]:
+        assert clock() - start < 1.0, "the move never ended"
+        clock.advance(0.001)
+    # 97 positions at the default 1000 positions/s, 20 times faster than real time
+    assert clock() - start == pytest.approx(97 / 1000 / 20, abs=0.002)
     assert device.position()["tilt_deg"] == pytest.approx(5.0, abs=0.06)
     device.laser(True)
     device.close()

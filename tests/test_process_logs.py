@@ -4,8 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from station.daemon import launcher as process_launcher
 from station.runtime.home import StationHome
+
+pytestmark = pytest.mark.system  # starts `station keys` processes
 
 
 def test_a_log_past_its_limit_is_rotated_when_the_process_starts(tmp_path: Path,

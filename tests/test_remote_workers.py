@@ -20,7 +20,7 @@ import zmq.auth
 from processing.errors import InputError
 from station.daemon.dispatcher import Dispatcher
 from station.daemon.job_queue import JobQueue
-from station.daemon.launcher import run_station, start_station
+from station.daemon.launcher import run_station
 from station.formats.folder_transfer import pack_folder, unpack_folder
 from station.runtime.config import load_config, simulated_config, simulated_rig_toml
 from station.runtime.home import StationHome
@@ -68,6 +68,7 @@ def write(path: Path, text: str) -> Path:
     return path
 
 
+@pytest.mark.system
 def test_remote_endpoints_need_keys_beyond_the_loopback(tmp_path: Path) -> None:
     rig = simulated_rig_toml("checker-curl", stripes=100)
     with pytest.raises(InputError, match=r"dispatcher\.curve_secret_file is required"):
@@ -159,7 +160,9 @@ def curve_keys(folder: Path) -> dict[str, Path]:
             "worker_secret": Path(worker_secret), "stranger": folder / "stranger.key_secret"}
 
 
-def test_a_worker_on_another_machine_processes_a_scan_end_to_end(tmp_path: Path) -> None:
+@pytest.mark.system
+def test_a_worker_on_another_machine_processes_a_scan_end_to_end(tmp_path: Path,
+                                                                 stations) -> None:
     keys = curve_keys(tmp_path / "keys")
     port = free_port()
     station_config = write(tmp_path / "station.toml", simulated_rig_toml(
@@ -173,7 +176,7 @@ def test_a_worker_on_another_machine_processes_a_scan_end_to_end(tmp_path: Path)
         f'curve_secret_file = "{keys["worker_secret"]}"\n'
         f'curve_server_public_file = "{keys["station_public"]}"\n'))
     station_home, worker_home = tmp_path / "station", tmp_path / "lab"
-    up = start_station(StationHome(station_home), station_config, 90)
+    stations.up(station_home, station_config)
     worker = subprocess.Popen([sys.executable, "-m", "station.cli", "--home", str(worker_home),
                                "worker", "--name", "lab-1", "--config", str(worker_config)],
                               stderr=subprocess.PIPE, text=True)
@@ -206,11 +209,10 @@ def test_a_worker_on_another_machine_processes_a_scan_end_to_end(tmp_path: Path)
         assert not any((station_home / "work").glob("*"))
     finally:
         worker.terminate()
-        worker.wait(timeout=30)
-        run_station(station_home, "down", timeout=120)
-        up.wait(timeout=60)
+        worker.wait(timeout=30)  # the station goes down after the test (stations)
 
 
+@pytest.mark.system
 def test_station_keys_writes_a_pair_once_with_a_private_secret(tmp_path: Path) -> None:
     made = run_station(tmp_path / "home", "keys", "lab-2", "-o", str(tmp_path / "keys"))
     paths = json.loads(made.stdout)
@@ -228,7 +230,7 @@ def test_a_dispatcher_that_does_not_answer_is_logged_once(tmp_path: Path, caplog
     worker = Worker("worker-1", StationHome(tmp_path / "home"), simulated_config())
     try:
         with caplog.at_level(logging.WARNING):
-            assert worker._ask_for_job() == {} and worker._ask_for_job() == {}
+            assert worker._ask_for_job() is None and worker._ask_for_job() is None
     finally:
         worker.client.close()
         worker.publisher.close()

@@ -21,50 +21,33 @@ import tifffile
 from bench.scene_bundles import BenchBundle, restored_checker_accuracy
 from sim.bundle import write_bundle
 from station.daemon.job_queue import JobQueue
-from station.daemon.launcher import run_station, start_station, wait_until
+from station.daemon.launcher import run_station, wait_until
 from station.runtime.config import simulated_rig_toml
-from station.runtime.home import StationHome
+
+pytestmark = pytest.mark.system
 
 SCENE = "checker-folds"
 CONFIG = simulated_rig_toml(SCENE, stripes=200, time_scale=2.0, still_latency_s=0.2,
                             top_level="workers = 1\njob_lease_s = 4.0")
 
 
-def status(home: Path) -> dict:
-    result = run_station(home, "status", "--json", timeout=30)
-    return json.loads(result.stdout) if result.returncode == 0 else {}
-
-
 @pytest.fixture(scope="module")
-def running(tmp_path_factory: pytest.TempPathFactory):
-    root = tmp_path_factory.mktemp("daemon")
-    home = root / "home"
-    config = root / "station.toml"
-    config.write_text(CONFIG)
-    up = start_station(StationHome(home), config, 90)
-    truth_bundle = write_bundle(SCENE, root / "truth", still_size=(768, 512))
+def running(module_stations):
+    home = module_stations.root / "home"
+    up = module_stations.up(home, module_stations.config(CONFIG))
+    truth_bundle = write_bundle(SCENE, module_stations.root / "truth", still_size=(768, 512))
     yield home, up, BenchBundle(truth_bundle, json.loads(
         (truth_bundle / "ground_truth" / "truth.json").read_text()))
-    if up.poll() is None:
-        down = run_station(home, "down", timeout=120)
-        assert down.returncode == 0, down.stderr
-        assert up.wait(timeout=60) == 0
 
 
-def scan(home: Path, title: str) -> dict:
-    result = run_station(home, "scan", "--title", title, "--operator", "A. Archivist", "--wait",
-                     "--json")
-    assert result.stdout, result.stderr
-    return json.loads(result.stdout.strip().splitlines()[-1])
+def scan(stations, home: Path, title: str) -> dict:
+    return stations.json(home, "scan", "--title", title, "--operator", "A. Archivist", "--wait",
+                         "--json")
 
 
-def bags(home: Path) -> list[str]:
-    return sorted(p.name for p in (home / "watch").iterdir() if not p.name.startswith("."))
-
-
-def test_status_follows_the_contract(running) -> None:
+def test_status_follows_the_contract(running, module_stations) -> None:
     home, _, _ = running
-    report = status(home)
+    report = module_stations.status(home)
     assert set(report) == {"processes", "laser", "queue"}
     assert set(report["processes"]) == {"supervisor", "sim-rig", "driver-pantilt",
                                         "driver-still", "driver-left", "driver-right",
@@ -79,9 +62,10 @@ def test_status_follows_the_contract(running) -> None:
     assert "simulated right camera" in shown and "laser off" in shown
 
 
-def test_a_scan_is_delivered_as_a_valid_bag_meeting_the_corner_threshold(running) -> None:
+def test_a_scan_is_delivered_as_a_valid_bag_meeting_the_corner_threshold(running,
+                                                                         module_stations) -> None:
     home, _, truth = running
-    result = scan(home, "Folded checkerboard")
+    result = scan(module_stations, home, "Folded checkerboard")
     assert result["state"] == "delivered" and result["reason"] is None
     bag = bagit.Bag(result["bag"])
     bag.validate()
@@ -95,12 +79,11 @@ def test_a_scan_is_delivered_as_a_valid_bag_meeting_the_corner_threshold(running
     assert checker.accuracy.scale_error < 0.005
 
 
-def test_a_worker_killed_mid_job_still_delivers_the_scan_once(running) -> None:
+def test_a_worker_killed_mid_job_still_delivers_the_scan_once(running, module_stations) -> None:
     home, _, _ = running
-    before = bags(home)
-    worker = status(home)["processes"]["worker-1"]["pid"]
-    started = run_station(home, "scan", "--title", "Crash", "--json")
-    scan_id = json.loads(started.stdout.strip().splitlines()[-1])["scan_id"]
+    before = module_stations.bags(home)
+    worker = module_stations.status(home)["processes"]["worker-1"]["pid"]
+    scan_id = module_stations.json(home, "scan", "--title", "Crash", "--json")["scan_id"]
     queue = JobQueue(home / "queue.sqlite")
     try:
         wait_until(lambda: queue.get(scan_id).state == "processing", 120, "processing")
@@ -110,11 +93,12 @@ def test_a_worker_killed_mid_job_still_delivers_the_scan_once(running) -> None:
     finally:
         queue.close()
     assert final.state == "delivered" and final.attempts == 2
-    assert bags(home) == sorted([*before, scan_id])
+    assert module_stations.bags(home) == sorted([*before, scan_id])
     bagit.Bag(final.bag).validate()
 
 
-def test_a_bad_bundle_fails_with_its_reason_and_does_not_block_the_next(running) -> None:
+def test_a_bad_bundle_fails_with_its_reason_and_does_not_block_the_next(running,
+                                                                        module_stations) -> None:
     home, _, _ = running
     bad = home / "bundles" / "broken"
     bad.mkdir(parents=True)
@@ -125,8 +109,8 @@ def test_a_bad_bundle_fails_with_its_reason_and_does_not_block_the_next(running)
         queue.enqueue(broken, bad)
     finally:
         queue.close()
-    result = scan(home, "After the broken one")
+    result = scan(module_stations, home, "After the broken one")
     assert result["state"] == "delivered"
     jobs = {j["scan_id"]: j for j in json.loads(run_station(home, "jobs", "--json").stdout)}
     assert jobs[broken]["state"] == "failed" and "scan.json" in jobs[broken]["reason"]
-    assert broken not in bags(home)
+    assert broken not in module_stations.bags(home)

@@ -1,5 +1,8 @@
 """The still camera driver against the simulated PTP responder, and USB device discovery."""
 
+import time
+from concurrent.futures import ThreadPoolExecutor
+
 import pytest
 import usb.core
 import usb.util
@@ -22,6 +25,7 @@ from drivers.still_camera import CapturedImage, StillCamera
 from sim.ptp_camera import DATE_TIME_PROPERTY, MemoryLink, MemoryTransport, SimulatedPtpCamera
 
 PNG = b"\x89PNG\r\n\x1a\n" + bytes(range(256)) * 1200
+WAIT_S = 30.0  # a bound for a failure: the simulated camera's latency is 50 ms
 
 
 def simulated(image: bytes = PNG, **options) -> SimulatedPtpCamera:
@@ -33,9 +37,9 @@ def test_capture_downloads_and_deletes_the_image():
     with simulated(packet_size=5000) as sim, \
             StillCamera(sim.transport, delete_after_download=True) as camera:
         assert camera.device_info.model == "Simulated still camera"
-        first = camera.capture(timeout_s=2.0)
+        first = camera.capture(timeout_s=WAIT_S)
         assert sim.objects == {}
-        second = camera.capture(timeout_s=2.0)
+        second = camera.capture(timeout_s=WAIT_S)
     assert first == CapturedImage(PNG, "IMG_0001.PNG", ObjectFormat.PNG, 640, 480)
     assert second.filename == "IMG_0002.PNG" and second.data == PNG
 
@@ -46,32 +50,38 @@ def test_data_phase_reassembly(size, packet_size):
     tiff = b"II*\x00" + bytes(i % 251 for i in range(size - 4))
     with simulated(tiff, packet_size=packet_size, image_size=None) as sim, \
             StillCamera(sim.transport) as camera:
-        image = camera.capture(timeout_s=2.0)
+        image = camera.capture(timeout_s=WAIT_S)
         assert set(sim.objects) == {1}
     assert image == CapturedImage(tiff, "IMG_0001.TIF", ObjectFormat.TIFF, None, None)
 
 
 def test_busy_camera_is_asked_again():
     with simulated(busy_requests=3) as sim, StillCamera(sim.transport) as camera:
-        assert camera.capture(timeout_s=2.0).data == PNG
+        assert camera.capture(timeout_s=WAIT_S).data == PNG
     assert sim.busy_answers == 3
 
 
-def test_initiate_capture_during_a_capture_waits_until_the_camera_is_free():
-    with simulated(capture_latency_s=2.0) as sim:
+def test_initiate_capture_during_a_capture_waits_until_the_camera_is_free(clock):
+    with simulated(capture_latency_s=2.0, clock=clock) as sim, ThreadPoolExecutor(1) as pool:
         session = PtpSession(sim.transport)
         session.open_session()
         session.request(OperationCode.InitiateCapture)
-        session.request(OperationCode.InitiateCapture)
-        assert sim.objects
-    assert sim.busy_answers >= 1
+        second = pool.submit(session.request, OperationCode.InitiateCapture)
+        deadline = time.monotonic() + WAIT_S
+        while sim.busy_answers == 0:  # the camera stays busy until the clock moves
+            assert time.monotonic() < deadline and not second.done()
+            time.sleep(0.005)
+        assert not sim.objects and not second.done()
+        clock.advance(0.2)  # the first capture's latency, at time scale 10
+        second.result(timeout=WAIT_S)
+        assert set(sim.objects) == {1}
 
 
 def test_camera_busy_past_the_deadline():
     with simulated(busy_requests=10**6) as sim, \
             StillCamera(sim.transport, busy_timeout_s=0.2) as camera, \
             pytest.raises(PtpResponseError) as caught:
-        camera.capture(timeout_s=2.0)
+        camera.capture(timeout_s=WAIT_S)
     assert caught.value.code == ResponseCode.DeviceBusy
     assert caught.value.operation == OperationCode.InitiateCapture
     assert str(caught.value) == ("InitiateCapture (0x100E): camera answered DeviceBusy (0x2019), "
@@ -83,7 +93,10 @@ def test_missing_object_added_event_times_out():
         with pytest.raises(PtpTimeout, match=r"^still: no ObjectAdded event within 0\.3 s of "
                                              r"InitiateCapture$"):
             camera.capture(timeout_s=0.3)
-        assert set(sim.objects) == {1}
+        deadline = time.monotonic() + WAIT_S  # the camera took the picture all the same
+        while set(sim.objects) != {1}:
+            assert time.monotonic() < deadline, sim.objects
+            time.sleep(0.005)
 
 
 def test_silent_camera_times_out_naming_the_operation():
@@ -123,7 +136,7 @@ def test_transaction_ids_are_checked():
         assert ids == [1, 2, 3]
         sim.transport.send(Container.with_params(ContainerType.COMMAND,
                                                  OperationCode.GetDeviceInfo, 9).pack())
-        answer = unpack_container(sim.transport.receive(1.0))
+        answer = unpack_container(sim.transport.receive(WAIT_S))
         assert (answer.code, answer.transaction_id) == (ResponseCode.InvalidTransactionID, 9)
         assert session.request(OperationCode.GetDeviceInfo).transaction_id == 4
 
@@ -149,13 +162,16 @@ def test_late_answers_to_timed_out_transactions_are_dropped():
 
 
 def test_data_out_phase():
-    with simulated() as sim:
+    with simulated(data_out_wait_s=WAIT_S) as sim:  # the data comes however slow the host
         session = PtpSession(sim.transport)
         session.open_session()
         session.request(OperationCode.SetDevicePropValue, (DATE_TIME_PROPERTY,),
                         pack_string("20260314T092653"))
         value = session.request(OperationCode.GetDevicePropValue, (DATE_TIME_PROPERTY,)).data
         assert value == pack_string("20260314T092653")
+    with simulated(data_out_wait_s=0.05) as sim:  # and it never comes
+        session = PtpSession(sim.transport)
+        session.open_session()
         with pytest.raises(PtpResponseError, match="IncompleteTransfer"):
             session.request(OperationCode.SetDevicePropValue, (DATE_TIME_PROPERTY,))
 

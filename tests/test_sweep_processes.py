@@ -24,9 +24,10 @@ from bench.stripe_accuracy import surface_distance
 from sim.rig_cameras import video_cameras
 from sim.rig_state import RigStateReader
 from sim.scenes import make_scene
-from station.daemon.launcher import launch_rig, run_station, stop_all, wait_until
-from station.runtime.config import load_config, simulated_rig_toml
-from station.runtime.home import StationHome
+from station.daemon.launcher import run_station, wait_until
+from station.runtime.config import simulated_rig_toml
+
+pytestmark = pytest.mark.system
 
 SCENE = "checker-curl"
 CONFIG = simulated_rig_toml(SCENE, stripes=45, still_size=(384, 256), backgrounds=2,
@@ -34,14 +35,9 @@ CONFIG = simulated_rig_toml(SCENE, stripes=45, still_size=(384, 256), background
 
 
 @pytest.fixture(scope="module")
-def station(tmp_path_factory: pytest.TempPathFactory):
-    root = tmp_path_factory.mktemp("station")
-    home = root / "home"
-    config = root / "station.toml"
-    config.write_text(CONFIG)
-    processes = launch_rig(StationHome(home), config, load_config(config))
-    yield home, config, processes
-    stop_all(processes)
+def station(module_stations):
+    home, config = module_stations.root / "home", module_stations.config(CONFIG)
+    return home, config, module_stations.rig(home, config)
 
 
 def test_a_continuous_sweep_produces_a_bundle_true_to_the_surface(station, tmp_path) -> None:

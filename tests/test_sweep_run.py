@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 import uuid
@@ -51,9 +52,10 @@ class FakeDriver:
 class FakeMonitor:
     def __init__(self) -> None:
         self.silent_sources: list[str] = []
+        self.polls = 0  # how often the run has looked for heartbeats
 
     def poll(self, timeout_s: float = 0.0) -> None:
-        pass
+        self.polls += 1
 
     def silent(self, sources, after_s=2.0, since=None):
         return list(self.silent_sources)
@@ -101,16 +103,23 @@ def test_an_abort_or_a_silent_driver_ends_the_sweep_with_the_laser_off(rig) -> N
 
 def test_a_run_pauses_at_a_checkpoint_until_resumed(rig) -> None:
     seen = []
-    run = SweepRun(rig, video_cameras(), 30.0, progress=seen.append)
+    paused = threading.Event()
+    run = SweepRun(rig, video_cameras(), 30.0,
+                   progress=lambda report: (seen.append(report), paused.set()))
     run.resume.clear()
     thread = threading.Thread(target=lambda: seen.append(run.execute(
         [Checkpoint("half way"), Laser(True), CaptureStill()])))
     thread.start()
-    time.sleep(0.3)
+    assert paused.wait(30)
+    # Paused, the run goes on checking the drivers, and goes no further.
+    polls, deadline = rig.monitor.polls, time.monotonic() + 30
+    while rig.monitor.polls < polls + 2:
+        assert time.monotonic() < deadline, "the paused run stopped checking the drivers"
+        time.sleep(0.01)
     assert lasers(rig.pantilt) == [] and seen[0]["checkpoint"] == "half way"
     run.resume.set()
-    thread.join(5)
-    assert lasers(rig.pantilt) == [True, False]
+    thread.join(30)
+    assert not thread.is_alive() and lasers(rig.pantilt) == [True, False]
     assert seen[-1].still == b"\x89PNG..."
 
 
@@ -169,14 +178,23 @@ def test_missed_frame_slots_are_found_with_their_tilts() -> None:
 
 
 class StreamingRig(FakeDriver):
-    """A pan/tilt unit that moves at its set speed, with two cameras streaming pairs at
-    ``fps`` from a thread; while ``dropping``, pairs exposed at tilts in ``lost_deg`` never
-    arrive, as if the cameras had dropped them."""
+    """A pan/tilt unit that moves at its set speed, and two hardware-triggered cameras that
+    expose a pair at every frame slot k / fps of the monotonic clock. A thread sends each pair
+    once its slot has passed: late when the machine is busy, but never lost or mistimed, so
+    the only slots missed are those the cameras drop on purpose: during the sweep (the first
+    move), the pairs exposed while the tilt is within ``lost_deg``. ``dropped`` holds their
+    (time, tilt), ``positions`` the unit's (time, tilt) answers during the sweep and ``moves``
+    the targets of the moves after it."""
 
     def __init__(self, endpoint: str, fps: float, lost_deg: tuple[float, float]):
         super().__init__()
-        self.fps, self.lost_deg, self.dropping = fps, lost_deg, True
-        self.speed_deg_s, self.tilt, self.target, self.moved_at = 30.0, 0.0, 0.0, 0.0
+        self.fps, self.lost_deg = fps, lost_deg
+        self.speed_deg_s = 30.0
+        # Motions as (start time, from tilt, to tilt, speed, part of the sweep), oldest first.
+        self.motions = [(-math.inf, 0.0, 0.0, self.speed_deg_s, False)]
+        self.sweeping = True  # until the unit is found at the end of the sweep
+        self.dropped: list[tuple[float, float]] = []
+        self.positions: list[tuple[float, float]] = []
         self.moves: list[float] = []
         self.lock = threading.Lock()
         self.stop = threading.Event()
@@ -185,42 +203,53 @@ class StreamingRig(FakeDriver):
         self.thread = threading.Thread(target=self._stream, daemon=True)
         self.thread.start()
 
-    def tilt_at(self, t: float) -> tuple[float, bool]:
-        with self.lock:
-            travel = self.speed_deg_s * (t - self.moved_at)
-            if travel >= abs(self.target - self.tilt):
-                return self.target, False
-            return self.tilt + np.sign(self.target - self.tilt) * travel, True
+    def tilt_at(self, t: float) -> tuple[float, bool, bool]:
+        """Tilt at monotonic time ``t``, whether it moves, and whether in the sweep."""
+        start, origin, target, speed, sweep = next(
+            m for m in reversed(self.motions) if m[0] <= t)
+        travel = speed * (t - start)
+        if travel >= abs(target - origin):
+            return target, False, sweep
+        return origin + np.sign(target - origin) * travel, True, sweep
 
     def _stream(self) -> None:
-        index = 0
+        slot, sent = math.ceil(time.monotonic() * self.fps), 0
         while not self.stop.wait(1.0 / self.fps):
-            t = time.monotonic()
-            tilt, moving = self.tilt_at(t)
-            if self.dropping and moving and self.lost_deg[0] <= tilt <= self.lost_deg[1]:
-                continue
-            for side in ("left", "right"):
-                header = FrameHeader(source=f"driver-{side}", seq=index, camera=side,
-                                     index=index, timestamp=t, height=480, width=640)
-                push_frame(self.push, header, np.zeros((480, 640), np.uint8))
-            index += 1
+            exposed = []
+            with self.lock:  # the slots up to now, with the motions known up to now
+                now = time.monotonic()
+                while (t := slot / self.fps) <= now:
+                    tilt, moving, sweep = self.tilt_at(t)
+                    if sweep and moving and self.lost_deg[0] <= tilt <= self.lost_deg[1]:
+                        self.dropped.append((t, tilt))
+                    else:
+                        exposed.append((slot, t))
+                    slot += 1
+            for index, t in exposed:
+                for side in ("left", "right"):
+                    header = FrameHeader(source=f"driver-{side}", seq=sent, camera=side,
+                                         index=index, timestamp=t, height=480, width=640)
+                    push_frame(self.push, header, np.zeros((480, 640), np.uint8))
+                sent += 1
 
     def call(self, op: str, timeout_s: float | None = None, **args):
         reply, payload = super().call(op, timeout_s, **args)
-        now = time.monotonic()
-        if op == "speed":
-            self.speed_deg_s = args["tilt_deg_s"]
-        elif op == "move":
-            tilt, _ = self.tilt_at(now)
-            with self.lock:
-                self.tilt, self.target, self.moved_at = tilt, args["tilt_deg"], now
-            if not self.dropping:
-                self.moves.append(args["tilt_deg"])
-        elif op == "position":
-            tilt, moving = self.tilt_at(now)
-            reply.result.update(tilt_deg=tilt, moving=moving)
-            if not moving and self.target == 5.0:
-                self.dropping = False  # the stream is over
+        with self.lock:
+            now = time.monotonic()
+            if op == "speed":
+                self.speed_deg_s = args["tilt_deg_s"]
+            elif op == "move":
+                tilt, _, _ = self.tilt_at(now)
+                self.motions.append((now, tilt, args["tilt_deg"], self.speed_deg_s,
+                                     self.sweeping))
+                if not self.sweeping:
+                    self.moves.append(args["tilt_deg"])
+            elif op == "position":
+                tilt, moving, sweep = self.tilt_at(now)
+                reply.result.update(tilt_deg=tilt, moving=moving, time=now)
+                if self.sweeping:
+                    self.positions.append((now, tilt))
+                    self.sweeping = moving or not sweep
         return reply, payload
 
     def close(self) -> None:
@@ -240,7 +269,12 @@ def test_frame_slots_the_stream_missed_are_taken_step_by_step(rig) -> None:
             CaptureStill()])
     finally:
         unit.close()
-    # 0.2 deg at 5 deg/s is 0.04 s, four slots at 100 fps
-    assert result.stats.refilled >= 3 and result.stats.refilled == len(unit.moves)
-    assert sum(3.0 <= tilt <= 3.2 for tilt in unit.moves) >= 3
-    assert result.stats.pairs >= 95 + result.stats.refilled
+    # 0.2 deg at 5 deg/s is 0.04 s: four slots (or five) at 100 fps, each refilled once.
+    assert len(unit.dropped) >= 4
+    assert result.stats.refilled == len(unit.dropped) == len(unit.moves)
+    # Each at the tilt the unit's answers give for the slot's instant.
+    times, tilts = zip(*sorted(unit.positions), strict=True)
+    assert unit.moves == pytest.approx(np.interp([t for t, _ in unit.dropped], times, tilts),
+                                       abs=1e-6)
+    # The one-second sweep's slots after the laser's first period came, but for those dropped.
+    assert result.stats.pairs - result.stats.refilled >= 99 - len(unit.dropped)

@@ -3,6 +3,7 @@ the V4L2 source's device errors (paper Sec. 3 acquisition)."""
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -18,7 +19,7 @@ from processing.stripe_peaks import detect_stripe
 from sim.laser import DEFAULT_RIG, laser_light, laser_plane
 from sim.ptu_emulator import PtuEmulator, PtuState
 from sim.rig_cameras import video_cameras
-from sim.rig_state import RigStateReader, RigStateWriter
+from sim.rig_state import RigSample, RigStateReader, RigStateWriter
 from sim.scenes import make_scene
 from sim.sweep import tilt_range
 from sim.video_source import SimulatedVideoSource, StripeLight
@@ -97,95 +98,101 @@ def test_laser_off_gives_the_background(fast):
     assert len(detect_stripe(frames[0], frames[1])) < 10
 
 
-def test_reads_wait_for_their_slots_and_skip_missed_ones(scene):
-    start = time.monotonic() + 1.0  # after the page is rendered
+def test_reads_wait_for_their_slots_and_skip_missed_ones(scene, clock):
+    start = clock() + 1.0
     source = SimulatedVideoSource(scene, video_cameras()[0], Laser(), fps=50.0, seed=2,
-                                  start_time=start)
+                                  start_time=start, clock=clock, sleep=clock.sleep)
     drops = DropCounter(source.fps)
     for k in range(3):
         frame = source.read()
         assert frame.index == k and frame.timestamp == start + k / 50.0
-        assert time.monotonic() >= frame.timestamp  # waited for the slot
+        # Only the source's sleeps move the clock: it waited for the slot, and no longer.
+        assert frame.timestamp <= clock() == pytest.approx(frame.timestamp, abs=1e-9)
         assert frame.frame.shape == (480, 640) and frame.frame.dtype == np.uint8
         assert drops.count(frame) == 0
-    time.sleep(0.07)  # three and a half slots: 3 and 4 are missed
+    slept = len(clock.sleeps)
+    clock.advance(0.07)  # three and a half slots late: 3 and 4 are missed
     late = source.read()
-    assert late.index >= 5 and late.timestamp == source.slot_time(late.index)
-    assert late.timestamp <= time.monotonic()
-    assert drops.count(late) == late.index - 3
-    assert source.read().index == late.index + 1
+    assert late.index == 5 and late.timestamp == source.slot_time(5) <= clock()
+    assert len(clock.sleeps) == slept  # the latest slot has begun: no wait
+    assert drops.count(late) == 2
+    assert source.read().index == 6
+    clock.advance(0.025)  # late by less than a slot: the next one is not missed
+    assert source.read().index == 7
     source.close()
     with pytest.raises(DeviceError, match="closed"):
         source.read()
 
 
-def test_sources_with_one_start_time_share_slot_times(scene):
+def test_sources_with_one_start_time_share_slot_times(scene, clock):
     left, right = (SimulatedVideoSource(scene, camera, Laser(), fps=20.0, time_scale=2.0,
-                                        seed=seed, start_time=0.0)
+                                        seed=seed, start_time=0.0, clock=clock,
+                                        sleep=clock.sleep)
                    for seed, camera in enumerate(video_cameras()))
     assert left.fps == right.fps == 40.0
+    first = math.floor(clock.advance(0.01) * 40.0)  # a slot began 10 ms ago: it is the first
     pairs = [(left.read(), right.read()) for _ in range(4)]
-    stamps = [{f.index: f.timestamp for f in frames} for frames in zip(*pairs, strict=True)]
-    common = stamps[0].keys() & stamps[1].keys()
-    assert len(common) >= 3  # at most the first read straddles a slot boundary
-    assert all(stamps[0][i] == stamps[1][i] == i / 40.0 for i in common)
+    for k, (a, b) in enumerate(pairs):
+        assert a.index == b.index == first + k
+        assert a.timestamp == b.timestamp == (first + k) / 40.0
 
 
-def test_rig_state_follows_the_emulated_unit(tmp_path):
+def reader_sample_at(reader: RigStateReader, clock, seconds: float) -> RigSample:
+    """Advance the clock by ``seconds`` and wait for the writer's sample of the new instant
+    (the writer looks at the clock every few real milliseconds)."""
+    now = clock.advance(seconds)
+    deadline = time.monotonic() + 30.0  # a bound for a failure, not a speed
+    while (sample := reader.latest()).time != now:
+        assert time.monotonic() < deadline, "the rig state writer took no sample"
+        time.sleep(0.001)
+    return sample
+
+
+def test_rig_state_follows_the_emulated_unit(tmp_path, clock):
     path = tmp_path / "rig.state"
-    with PtuEmulator(time_scale=5.0) as emulator, \
-            PanTiltUnit(emulator.port, timeout=0.5) as unit, \
-            RigStateWriter(path, emulator.state) as _, RigStateReader(path) as reader:
+    with PtuEmulator(time_scale=5.0, clock=clock, sleep=clock.sleep) as emulator, \
+            PanTiltUnit(emulator.port, timeout=10.0) as unit, \
+            RigStateWriter(path, emulator.state, clock=clock) as _, \
+            RigStateReader(path, sample_wait_s=0.0, clock=clock) as reader:
         unit.laser(True)
         unit.set_speed(20.0, 20.0)  # below the base speed: constant 100 deg/s at time_scale 5
-        time.sleep(0.01)
-        now = time.monotonic()
-        assert reader.at(now) == emulator.state(now)
-        assert reader.at(now).laser_on
+        sample = reader_sample_at(reader, clock, 0.01)
+        assert reader.at(sample.time) == emulator.state(sample.time)
+        assert sample.laser_on and not sample.moving
 
         unit.move_to(0.0, -25.0, wait=False)
-        moved = time.monotonic()
-        checked = 0
-        deadline = time.monotonic() + 1.0
-        while time.monotonic() < deadline:
-            sample = reader.latest()
-            ahead = time.monotonic() + 0.01
-            if not (sample.time > moved + 0.005 and emulator.state(ahead + 0.005).moving):
-                if checked:
-                    break
-                continue
+        reader_sample_at(reader, clock, 0.01)  # its rates also span the time before the move
+        for _ in range(5):
+            sample = reader_sample_at(reader, clock, 0.01)
+            ahead = sample.time + 0.01
             state, truth = reader.at(ahead), emulator.state(ahead)
-            assert sample.tilt_rate == pytest.approx(-100.0, rel=1e-3)
-            assert abs(state.tilt_deg - sample.tilt_deg) > 0.5  # extrapolated over >= 10 ms
-            assert state.tilt_deg == pytest.approx(truth.tilt_deg, abs=1e-3)
+            # The unit's speed is whole positions per second: 389, not 388.9.
+            assert sample.tilt_rate == pytest.approx(-100.0, rel=1e-3) and sample.pan_rate == 0
+            assert state.tilt_deg == pytest.approx(sample.tilt_deg + 0.01 * sample.tilt_rate)
+            assert state.tilt_deg == pytest.approx(truth.tilt_deg, abs=1e-6)
             assert state.pan_deg == truth.pan_deg and state.moving and state.laser_on
-            checked += 1
-            time.sleep(0.003)
-        assert checked >= 5
 
-        unit.await_motion()
-        time.sleep(0.01)
-        now = time.monotonic()
-        assert reader.at(now) == emulator.state(now)
-        assert reader.at(now).tilt_deg == pytest.approx(-25.0, abs=0.06)
-        assert not reader.at(now).moving
+        unit.await_motion()  # the emulator's wait moves the clock to the end of the move
+        sample = reader_sample_at(reader, clock, 0.01)
+        assert reader.at(sample.time) == emulator.state(sample.time)
+        assert sample.tilt_deg == pytest.approx(-25.0, abs=0.06) and not sample.moving
 
 
-def test_rig_state_extrapolation_stops_with_the_writer_and_follows_a_restart(tmp_path):
+def test_rig_state_extrapolation_stops_with_the_writer_and_follows_a_restart(tmp_path, clock):
     path = tmp_path / "rig.state"
-    with RigStateWriter(path, lambda t: PtuState(1.0, 2.0 * t, False, True)) as writer, \
-            RigStateReader(path, max_extrapolation_s=0.05) as reader:
-        time.sleep(0.01)
+    with RigStateWriter(path, lambda t: PtuState(1.0, 2.0 * t, False, True),
+                        clock=clock) as writer, \
+            RigStateReader(path, max_extrapolation_s=0.05, clock=clock) as reader:
+        sample = reader_sample_at(reader, clock, 0.01)
         writer.close()
-        sample = reader.latest()
         assert sample.tilt_rate == pytest.approx(2.0) and sample.pan_rate == 0.0
+        clock.advance(10.0)  # the writer has stopped: it is not waited for
         late = reader.at(sample.time + 10.0)
         assert late.tilt_deg == pytest.approx(sample.tilt_deg + 2.0 * 0.05)
         assert late.pan_deg == 1.0 and late.moving and not late.laser_on
-        time.sleep(0.01)
         assert reader.latest() == sample
-        with RigStateWriter(path, lambda t: PtuState(-3.0, 4.0, True, False)):
-            assert reader.at(time.monotonic()) == PtuState(-3.0, 4.0, True, False)
+        with RigStateWriter(path, lambda t: PtuState(-3.0, 4.0, True, False), clock=clock):
+            assert reader.at(clock()) == PtuState(-3.0, 4.0, True, False)
 
 
 WRITER = """
@@ -203,16 +210,16 @@ def test_rig_state_is_never_torn_across_processes(tmp_path):
     writer = subprocess.Popen([sys.executable, "-c", WRITER, str(path)], stdin=subprocess.PIPE,
                               cwd=os.path.dirname(os.path.dirname(__file__)))
     try:
-        with RigStateReader(path, wait_s=10.0) as reader:  # waits for the writer to start
+        with RigStateReader(path, wait_s=60.0) as reader:  # waits for the writer to start
             seen = set()
-            end = time.monotonic() + 0.3
-            while time.monotonic() < end:
+            deadline = time.monotonic() + 60.0  # a bound for a failure: samples come every 0.1 ms
+            while len(seen) < 200:  # reads racing that many of the writer's updates
+                assert time.monotonic() < deadline, f"only {len(seen)} samples seen"
                 sample = reader.latest()
                 assert sample.pan_deg == sample.tilt_deg and sample.laser_on
                 seen.add(sample.time)
-        assert len(seen) > 50
     finally:
-        writer.communicate(timeout=5)
+        writer.communicate(timeout=60)
 
 
 def test_rig_state_reader_rejects_missing_and_foreign_files(tmp_path):
