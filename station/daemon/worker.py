@@ -25,8 +25,7 @@ from typing import Any
 
 import zmq
 
-from drivers.errors import DeviceError
-from processing.errors import InputError
+from processing.errors import StationError
 from processing.pipeline import RestoreOptions
 from station.daemon.delivery import deliver_to_watch_folder, failure_reason
 from station.daemon.job_queue import Job
@@ -59,6 +58,11 @@ def stage_fraction(stage: str) -> float:
         return 1.0
     return sum(STAGE_SECONDS[n] for n in names[:names.index(stage)]) / sum(
         STAGE_SECONDS.values())
+
+
+def _described(exc: BaseException) -> str:
+    """``Type: message``, or the type alone when there is no message."""
+    return f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
 
 
 class Worker:
@@ -123,10 +127,17 @@ class Worker:
         renewer.start()
         try:
             bag = self.process(job)
-        except (InputError, DeviceError, OSError, ValueError, RemoteError) as exc:
+        except (StationError, OSError, ValueError) as exc:
             done.set()
             self._report("failed", scan_id=job.scan_id, worker=self.name,
                          reason=failure_reason(exc))
+            return
+        except Exception as exc:  # a fault of the station, or input nobody foresaw: the job
+            done.set()            # fails with its reason and the worker goes on
+            log.exception("%s: %s failed unexpectedly", self.name, job.scan_id)
+            self._report("failed", scan_id=job.scan_id, worker=self.name,
+                         reason=f"internal error: {_described(exc)} "
+                                f"(traceback in the log of {self.name})")
             return
         finally:
             done.set()
