@@ -113,8 +113,11 @@ class Stations:
 
     @staticmethod
     def bags(home: Path) -> list[str]:
-        """The bags in the station's watch folder."""
-        return sorted(p.name for p in (home / "watch").iterdir() if not p.name.startswith("."))
+        """The bags in the station's watch folder (made by the first delivery)."""
+        watch = home / "watch"
+        if not watch.exists():
+            return []
+        return sorted(p.name for p in watch.iterdir() if not p.name.startswith("."))
 
     def close(self) -> None:
         """`station down` for each station still up (which must then exit 0; a test may have

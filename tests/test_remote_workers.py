@@ -167,7 +167,7 @@ def test_a_worker_on_another_machine_processes_a_scan_end_to_end(tmp_path: Path,
     port = free_port()
     station_config = write(tmp_path / "station.toml", simulated_rig_toml(
         "checker-curl", stripes=120, time_scale=2.0, still_latency_s=0.2,
-        top_level="workers = 0\njob_lease_s = 6.0") + (
+        top_level="workers = 0") + (  # the default lease: nothing here waits for it
         f'[dispatcher]\nbind = "tcp://0.0.0.0:{port}"\n'
         f'curve_secret_file = "{keys["station_secret"]}"\n'
         f'curve_clients_dir = "{keys["station_public"].parent / "workers"}"\n'))

@@ -27,8 +27,10 @@ from station.runtime.config import simulated_rig_toml
 pytestmark = pytest.mark.system
 
 SCENE = "checker-folds"
+# A killed worker's job goes to the next attempt once its lease runs out: short, so that the
+# test does not wait long, but far longer than a renewal takes on a busy machine.
 CONFIG = simulated_rig_toml(SCENE, stripes=200, time_scale=2.0, still_latency_s=0.2,
-                            top_level="workers = 1\njob_lease_s = 4.0")
+                            top_level="workers = 1\njob_lease_s = 15.0")
 
 
 @pytest.fixture(scope="module")
