@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import logging
 import math
 import os
 import re
@@ -34,6 +35,8 @@ from drivers.ptu_protocol import (
     reply_text,
 )
 from processing.errors import InputError
+
+log = logging.getLogger(__name__)
 
 POLL_S = 0.05
 _LINE_END = re.compile(r"[\r\n]+")
@@ -121,6 +124,10 @@ class Axis:
         return positions
 
 
+class NoReplyError(DeviceError):
+    """The unit answered a command neither in time nor when it was sent again."""
+
+
 class PanTiltUnit:
     """The pan/tilt unit on serial port ``port``; angles in degrees, speeds in degrees/s."""
 
@@ -132,9 +139,11 @@ class PanTiltUnit:
         *,
         laser: AuxOutput | SerialRelay = AuxOutput(),
         motion_timeout: float = 120.0,
+        retries: int = 2,
     ) -> None:
         self.path = port
         self.timeout = timeout
+        self.retries = retries
         self.motion_timeout = motion_timeout
         self._laser = laser
         self._buffer = ""
@@ -161,11 +170,29 @@ class PanTiltUnit:
         self.close()
 
     def command(self, name: str, value: int | None = None, timeout: float | None = None) -> Reply:
-        """Send one command and return its reply; a ``!`` reply raises PtuError (Sec. 4.2)."""
+        """Send one command and return its reply; a ``!`` reply raises PtuError (Sec. 4.2).
+
+        A command left unanswered within the timeout is sent again, up to ``self.retries``
+        times (every command the driver sends is idempotent: absolute targets, settings,
+        queries), so one slow reply on a busy host does not fail a scan; then
+        NoReplyError."""
         if self._port is None or not self._port.is_open:
             raise DeviceError(self.path, "the pan/tilt unit's port is closed")
         sent = format_command(name, value)
         wait = self.timeout if timeout is None else timeout
+        for attempt in range(self.retries + 1):
+            try:
+                return self._exchange(name, value, sent, wait)
+            except NoReplyError:
+                if attempt == self.retries:
+                    raise
+                log.warning("%s: no reply to %r within %g s; sending it again", self.path,
+                            sent, wait)
+        raise AssertionError("unreachable")
+
+    def _exchange(self, name: str, value: int | None, sent: str, wait: float) -> Reply:
+        """One command sent and its reply read."""
+        assert self._port is not None
         try:
             self._port.reset_input_buffer()
             self._buffer = ""
@@ -241,5 +268,5 @@ class PanTiltUnit:
                     return line
                 continue
             if time.monotonic() > deadline:
-                raise DeviceError(self.path, f"no reply to {sent!r} within {wait:g} s")
+                raise NoReplyError(self.path, f"no reply to {sent!r} within {wait:g} s")
             self._buffer += port.read(port.in_waiting or 1).decode("latin-1")
