@@ -268,5 +268,9 @@ class PanTiltUnit:
                     return line
                 continue
             if time.monotonic() > deadline:
+                if port.in_waiting:  # a reply that has arrived by the deadline still counts
+                    self._buffer += port.read(port.in_waiting).decode("latin-1")
+                    if _LINE_END.search(self._buffer):
+                        continue
                 raise NoReplyError(self.path, f"no reply to {sent!r} within {wait:g} s")
             self._buffer += port.read(port.in_waiting or 1).decode("latin-1")
