@@ -23,7 +23,7 @@ def _finite_float(text: str) -> float:
 
 def _lone_surrogate(document: Any) -> str | None:
     """The first string (key or value) of a parsed document that holds a lone surrogate,
-    which JSON's \\uXXXX escapes allow but no UTF-8 output can carry."""
+    which JSON's backslash-u escapes allow but no UTF-8 output can carry."""
     pending = [document]
     while pending:
         item = pending.pop()

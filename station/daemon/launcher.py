@@ -23,6 +23,7 @@ from processing.errors import StationError
 from station.runtime.config import StationConfig
 from station.runtime.home import DRIVERS, StationHome
 from station.runtime.sockets import PeerTimeoutError, RequestClient, StatusMonitor
+from station.runtime.waiting import wait_until
 
 DRIVER_COMMANDS = {
     "driver-pantilt": ("driver", "pantilt", "--name", "pantilt"),
@@ -68,15 +69,6 @@ def _process_name(command: tuple[str, ...]) -> str:
     if command[0] == "worker":
         return command[command.index("--name") + 1]
     return "supervisor" if command[0] == "up" else command[0]
-
-
-def wait_until(predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
-    """Poll ``predicate`` every 50 ms; TimeoutError naming ``what`` after ``timeout_s``."""
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise TimeoutError(f"timed out after {timeout_s:g} s waiting for {what}")
-        time.sleep(0.05)
 
 
 def last_line(path: Path) -> str:

@@ -32,6 +32,7 @@ from station.formats.sweep_recorder import SweepRecorder
 from station.runtime.config import StationConfig, SweepConfig, config_or_default
 from station.runtime.home import DRIVERS, RIG_FORMAT, StationHome
 from station.runtime.sockets import RequestClient, StatusMonitor, StatusPublisher, open_socket
+from station.runtime.waiting import wait_until
 from station.sweep.plan import describe, sweep_plan
 from station.sweep.run import RigClients, SweepRun
 
@@ -41,12 +42,11 @@ TRUTHS_WAIT_S = 30.0  # how long a sweep waits for a starting simulated rig's tr
 
 def _published(path: Path, clock: Callable[[], float], wait_s: float) -> Path:
     """``path`` once the running simulated rig has published it, waiting up to ``wait_s``."""
-    deadline = clock() + wait_s
-    while not path.exists():
-        if clock() > deadline:
-            raise InputError(path, "not published: is the simulated rig running "
-                                   "(`station up`, or `station sim-rig`)?")
-        time.sleep(0.05)
+    try:
+        wait_until(path.exists, wait_s, str(path), clock)
+    except TimeoutError:
+        raise InputError(path, "not published: is the simulated rig running "
+                               "(`station up`, or `station sim-rig`)?") from None
     return path
 
 
