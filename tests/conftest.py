@@ -6,7 +6,9 @@ a test asserts about slots, motions, samples and latencies holds however busy th
 
 ``stations`` (per test) and ``module_stations`` (per module): write a station configuration,
 start the whole station (``station up``) or only the simulated rig and its drivers, run
-``station`` sub-commands, and bring everything that is still running down at the end.
+``station`` sub-commands, and bring everything that is still running down at the end. When
+the test failed, the last lines of every process log under the test's folder are printed with
+its report, so that a failure in CI can be read without the machine.
 """
 
 from __future__ import annotations
@@ -21,6 +23,28 @@ from typing import Any
 import pytest
 
 START_TIMEOUT_S = 180.0  # a bound for a failure, not a speed: a busy machine starts slowly
+LOG_TAIL_LINES = 25
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo) -> Any:
+    """A failed test that used station fixtures reports the tails of their process logs."""
+    report = yield
+    if report.failed:
+        for name in ("stations", "module_stations"):
+            used = getattr(item, "funcargs", {}).get(name)
+            if used is not None:
+                report.sections.append((f"station logs under {used.root}", log_tails(used.root)))
+    return report
+
+
+def log_tails(root: Path) -> str:
+    """The last LOG_TAIL_LINES lines of every ``*.log`` under ``root``, each headed by its path."""
+    parts = []
+    for log in sorted(root.rglob("logs/*.log")):
+        lines = log.read_text(errors="replace").splitlines()[-LOG_TAIL_LINES:]
+        parts.append("\n".join([f"----- {log.relative_to(root)}", *lines]))
+    return "\n".join(parts) or "no logs"
 
 
 class FakeClock:

@@ -27,7 +27,7 @@ from station.sweep.plan import (
     Speed,
     StreamStripes,
 )
-from station.sweep.run import RigClients, SweepRun, missed_slot_tilts
+from station.sweep.run import RigClients, SweepRun, missed_slot_tilts, stream_pair_tilts
 
 
 class FakeDriver:
@@ -171,10 +171,25 @@ def test_pairs_still_queued_when_the_unit_stops_are_all_processed(rig) -> None:
 
 
 def test_missed_frame_slots_are_found_with_their_tilts() -> None:
-    times = [0.0, 0.1, 0.2, 0.5, 0.6, 0.71]  # 0.3 and 0.4 never came; 0.71 is a late pair
-    tilts = missed_slot_tilts(times, [(0.0, 0.0), (1.0, 10.0)], fps=10.0)
+    # 10 frames over 0..10 deg: slots 1 deg apart; 3 and 4 never came, 7.1 is a late pair.
+    tilts = missed_slot_tilts(np.array([0.0, 1.0, 2.0, 5.0, 6.0, 7.1, 8.0, 9.0, 10.0]),
+                              (0.0, 10.0), 10)
     assert tilts == pytest.approx([3.0, 4.0])
-    assert missed_slot_tilts(times[:1], [(0.0, 0.0), (1.0, 10.0)], 10.0) == []
+    assert missed_slot_tilts(np.arange(11.0), (10.0, 0.0), 10) == []  # a downward sweep
+
+
+def test_frames_lost_at_the_start_and_the_end_of_a_stream_are_missed_slots_too() -> None:
+    tilts = missed_slot_tilts(np.array([2.4, 3.4, 4.4, 5.4, 6.4]), (0.0, 10.0), 10)
+    assert tilts == pytest.approx([0.467, 1.433, 7.425, 8.45, 9.475], abs=1e-3)
+    assert missed_slot_tilts(np.array([0.5, 1.5, 2.5, 9.5]), (0.0, 10.0), 10) \
+        == pytest.approx([3.5, 4.5, 5.5, 6.5, 7.5, 8.5])
+    assert missed_slot_tilts(np.empty(0), (0.0, 10.0), 10) == pytest.approx(  # nothing came
+        np.arange(0.5, 10.0))
+
+
+def test_pair_tilts_are_the_units_tilt_at_their_exposure() -> None:
+    tilts = stream_pair_tilts([0.25, 0.5, 2.0], [(0.0, 0.0), (1.0, 10.0)])
+    assert tilts == pytest.approx([2.5, 5.0, 10.0])
 
 
 class StreamingRig(FakeDriver):
@@ -265,16 +280,21 @@ def test_frame_slots_the_stream_missed_are_taken_step_by_step(rig) -> None:
     try:
         result = SweepRun(rig, video_cameras(), fps).execute([
             Laser(False), GrabBackground(2), Laser(True), Speed(30.0, 5.0), Move(0.0, 5.0),
-            StreamStripes(100), Speed(30.0, 30.0), RefillGaps(0.0, 0.0), Laser(False),
+            StreamStripes(100), Speed(30.0, 30.0), RefillGaps(0.0, 0.0, (0.0, 5.0), 100),
+            Laser(False),
             CaptureStill()])
     finally:
         unit.close()
-    # 0.2 deg at 5 deg/s is 0.04 s: four slots (or five) at 100 fps, each refilled once.
-    assert len(unit.dropped) >= 4
-    assert result.stats.refilled == len(unit.dropped) == len(unit.moves)
-    # Each at the tilt the unit's answers give for the slot's instant.
+    # 0.2 deg at 5 deg/s is 0.04 s: four slots (or five) at 100 fps, each refilled once, at
+    # the tilt the unit's answers give for the slot's instant.
+    assert len(unit.dropped) >= 4 and result.stats.refilled == len(unit.moves)
     times, tilts = zip(*sorted(unit.positions), strict=True)
-    assert unit.moves == pytest.approx(np.interp([t for t, _ in unit.dropped], times, tilts),
-                                       abs=1e-6)
+    for slot_tilt in np.interp([t for t, _ in unit.dropped], times, tilts):
+        assert min(abs(np.array(unit.moves) - slot_tilt)) < 1e-6
+    # Any other slot refilled is one the stream began or ended without (the first pair counts
+    # only a period after the laser is confirmed on, and the unit may be on its way by then).
+    spacing = 5.0 / 100
+    others = [tilt for tilt in unit.moves if min(abs(np.array(unit.dropped)[:, 1] - tilt)) > 1e-6]
+    assert all(tilt < 2 * spacing or tilt > 5.0 - 2 * spacing for tilt in others), others
     # The one-second sweep's slots after the laser's first period came, but for those dropped.
     assert result.stats.pairs - result.stats.refilled >= 99 - len(unit.dropped)

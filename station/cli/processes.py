@@ -7,10 +7,19 @@ import argparse
 
 from station.cli.main import station_home
 from station.runtime.config import config_or_default
+from station.runtime.process_log import configure_process_log
+
+
+def process_name(args: argparse.Namespace) -> str:
+    """The station process name of an entry point: driver-NAME, worker NAME, else the command."""
+    if args.command == "driver":
+        return f"driver-{args.name}"
+    return args.name if args.command == "worker" else args.command
 
 
 def run(args: argparse.Namespace) -> int:
     home = station_home(args)
+    configure_process_log(process_name(args))
     if args.command == "driver":
         from station.daemon.driver_process import run_driver
 

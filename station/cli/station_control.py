@@ -16,11 +16,13 @@ from station.console.client import (
     run_status,
     run_up,
 )
+from station.runtime.process_log import configure_process_log
 
 
 def run(args: argparse.Namespace) -> int:
     home = station_home(args)
     if args.command == "up":
+        configure_process_log("supervisor")
         run_up(args.config, home)
     elif args.command == "down":
         print(json.dumps(run_down(home)))

@@ -9,7 +9,6 @@ simulated devices watch, and publishes the rig's truths under ``HOME/run/sim``.
 
 from __future__ import annotations
 
-import logging
 import threading
 from pathlib import Path
 
@@ -32,7 +31,6 @@ from station.simulator import run_simulated_rig
 
 def run_driver(kind: str | None, name: str, config_path: Path | None, home: StationHome) -> None:
     """Open the configured device and serve it until SIGTERM/SIGINT or ``shutdown``."""
-    logging.basicConfig(level=logging.INFO, format=f"driver-{name}: %(message)s")
     config = config_or_default(config_path)
     context = zmq.Context.instance()
     kind = driver_kind(kind, name)

@@ -22,6 +22,7 @@ import zmq
 from processing.errors import StationError
 from station.runtime.config import StationConfig
 from station.runtime.home import DRIVERS, StationHome
+from station.runtime.process_log import LOG_FILE_VARIABLE
 from station.runtime.sockets import PeerTimeoutError, RequestClient, StatusMonitor
 from station.runtime.waiting import wait_until
 
@@ -31,7 +32,6 @@ DRIVER_COMMANDS = {
     "driver-left": ("driver", "video", "--name", "left"),
     "driver-right": ("driver", "video", "--name", "right"),
 }
-LOG_ROTATE_BYTES = 10 * 1024 * 1024  # a process's log is started afresh past this size
 
 
 def run_station(home: Path, *command: str, timeout: float = 300.0
@@ -46,19 +46,17 @@ def log_path(home: StationHome, name: str) -> Path:
 
 
 def station_process(home: StationHome, config: Path | None, *command: str) -> subprocess.Popen:
-    """One ``station`` sub-command as a child process; its stderr goes to HOME/logs/NAME.log,
-    NAME being the process name (``driver-left``, ``worker-1``, ...), which is rotated to
-    NAME.log.1 when it has grown past LOG_ROTATE_BYTES."""
-    name = _process_name(command)
-    log = log_path(home, name)
+    """One ``station`` sub-command as a child process logging to HOME/logs/NAME.log, NAME
+    being the process name (``driver-left``, ``worker-1``, ...): its standard error goes there,
+    and a long-running process's log lines too, rotated by size (station.runtime.process_log)."""
+    log = log_path(home, _process_name(command))
     log.parent.mkdir(parents=True, exist_ok=True)
-    if log.exists() and log.stat().st_size > LOG_ROTATE_BYTES:
-        os.replace(log, log.with_name(log.name + ".1"))
     options = () if config is None else ("--config", str(config))
     with open(log, "a") as stderr:
         process = subprocess.Popen([sys.executable, "-m", "station.cli", "--home",
                                     str(home.root), *command, *options],
-                                   stdout=subprocess.DEVNULL, stderr=stderr)
+                                   stdout=subprocess.DEVNULL, stderr=stderr,
+                                   env={**os.environ, LOG_FILE_VARIABLE: str(log)})
     process.log = log  # type: ignore[attr-defined]
     return process
 

@@ -62,10 +62,13 @@ class Orchestrator:
         try:
             with JobQueue(self.home.queue) as queue:  # this thread's own connection
                 try:
-                    scan_to_bundle(self.config, self.home, self.publisher, scan_id=scan_id,
-                                   title=title, output=bundle, abort=self.stopping,
-                                   operator=operator, notes=notes)
+                    log.info("scan %s: sweeping", scan_id)
+                    swept = scan_to_bundle(self.config, self.home, self.publisher,
+                                           scan_id=scan_id, title=title, output=bundle,
+                                           abort=self.stopping, operator=operator, notes=notes)
                     queue.enqueue(scan_id, bundle)
+                    log.info("scan %s: queued; %s", scan_id, ", ".join(
+                        f"{key} {value}" for key, value in swept.items() if key != "bundle"))
                 except Exception as exc:  # any sweep failure is the scan's reason
                     log.error("scan %s failed: %s", scan_id, exc)
                     queue.fail(scan_id, f"sweep failed: {exc}")

@@ -125,10 +125,12 @@ class Worker:
         done = threading.Event()
         renewer = threading.Thread(target=self._renew, args=(job.scan_id, done), daemon=True)
         renewer.start()
+        log.info("%s: processing %s", self.name, job.scan_id)
         try:
             bag = self.process(job)
         except (StationError, OSError, ValueError) as exc:
             done.set()
+            log.error("%s: %s failed: %s", self.name, job.scan_id, failure_reason(exc))
             self._report("failed", scan_id=job.scan_id, worker=self.name,
                          reason=failure_reason(exc))
             return
@@ -142,6 +144,7 @@ class Worker:
         finally:
             done.set()
             renewer.join()
+        log.info("%s: %s delivered to %s", self.name, job.scan_id, bag)
         if self.config.remote is None:  # a remote worker's bag was recorded when delivered
             self._report("done", scan_id=job.scan_id, worker=self.name, bag=str(bag))
 

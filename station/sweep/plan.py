@@ -8,7 +8,7 @@ The same plan runs on the hardware and on the simulated rig, can be listed witho
 - continuous: the unit moves at the constant speed that spreads ``stripes`` frames over the
   range while both cameras stream, and every stereo pair on the way is used; the frame slots
   between two pairs that brought no pair are taken afterwards, step by step, so a dropped frame
-  leaves no gap in the page.
+  leaves no gap in the page, nor do frames lost at the start or the end of the stream.
 
 Both start with laser-off background pairs and end with the laser off and the still image.
 """
@@ -73,10 +73,14 @@ class StreamStripes:
 @dataclass(frozen=True)
 class RefillGaps:
     """Continuous: go back to the tilts of the frame slots the stream missed (a camera that
-    dropped a frame, a pair left unpaired) and take one stereo pair at each, step by step."""
+    dropped a frame, a pair left unpaired, the first or last frames of the sweep) and take one
+    stereo pair at each, step by step. The stream spread ``frames`` frames over ``tilt_range``
+    (degrees, start and end)."""
 
     pan_deg: float
     settle_s: float
+    tilt_range: tuple[float, float]
+    frames: int
 
 
 @dataclass(frozen=True)
@@ -117,7 +121,7 @@ def sweep_plan(sweep: SweepConfig, tilt_range: tuple[float, float], fps: float
         yield Move(sweep.pan_deg, end)
         yield StreamStripes(sweep.stripes)
         yield Speed(SLEW_DEG_S, SLEW_DEG_S)
-        yield RefillGaps(sweep.pan_deg, sweep.settle_s)
+        yield RefillGaps(sweep.pan_deg, sweep.settle_s, tilt_range, sweep.stripes)
     yield Laser(False)
     yield Checkpoint("sweep done")
     yield CaptureStill()

@@ -138,19 +138,35 @@ class _Intake:
         return None
 
 
-def missed_slot_tilts(pair_times: list[float], positions: list[tuple[float, float]],
-                      fps: float) -> list[float]:
-    """Tilts (deg) of the frame slots between streamed pairs that brought no pair: where two
-    consecutive pairs are more than 1.5 periods apart, each slot between them, its tilt
-    interpolated from the unit's (time, tilt) positions."""
-    if len(positions) < 2 or len(pair_times) < 2:
-        return []
-    times = np.sort(np.asarray(pair_times))
-    period = 1.0 / fps
-    missed = [t + k * period for t, gap in zip(times[:-1], np.diff(times), strict=True)
-              if gap > 1.5 * period for k in range(1, round(gap / period))]
+def stream_pair_tilts(pair_times: list[float], positions: list[tuple[float, float]]
+                      ) -> np.ndarray:
+    """Tilt (deg) of the unit at each pair's exposure time (s, monotonic), interpolated from
+    the unit's (time, tilt) answers while streaming (clamped outside them)."""
+    if not positions:
+        return np.empty(0)
     known = np.asarray(sorted(positions))
-    return [float(tilt) for tilt in np.interp(missed, known[:, 0], known[:, 1])]
+    return np.interp(pair_times, known[:, 0], known[:, 1])
+
+
+def missed_slot_tilts(pair_tilts: np.ndarray, tilt_range: tuple[float, float], frames: int
+                      ) -> list[float]:
+    """Tilts (deg) of the frame slots of a stream that spread ``frames`` frames over
+    ``tilt_range`` and brought pairs at ``pair_tilts``. A pair covers half a slot either side
+    of its tilt; wherever two neighbouring pairs (or a pair and the range's end, taken as half a
+    slot outside it) leave more than half a slot uncovered, the slots that fill the gap, spread
+    evenly in it."""
+    low, high = sorted(tilt_range)
+    if frames < 1 or high <= low:
+        return []
+    spacing = (high - low) / frames
+    covered = np.sort(np.clip(np.asarray(pair_tilts, dtype=float), low, high))
+    edges = np.concatenate([[low - spacing / 2], covered, [high + spacing / 2]])
+    missed = []
+    for start, gap in zip(edges[:-1], np.diff(edges), strict=True):
+        if gap > 1.5 * spacing:
+            count = round(gap / spacing) - 1
+            missed += [start + gap * k / (count + 1) for k in range(1, count + 1)]
+    return [float(tilt) for tilt in np.clip(missed, low, high)]
 
 
 class SweepRun:
@@ -240,7 +256,8 @@ class SweepRun:
         elif isinstance(step, StreamStripes):
             self._await_arrival(intake, stats, process=True, expected=step.expected_frames)
         elif isinstance(step, RefillGaps):
-            for tilt in missed_slot_tilts(self._stream_times, self._positions, self.fps):
+            streamed = stream_pair_tilts(self._stream_times, self._positions)
+            for tilt in missed_slot_tilts(streamed, step.tilt_range, step.frames):
                 for sub_step in stripe_at(step.pan_deg, tilt, step.settle_s):
                     self._check(stats)
                     self._run_step(sub_step, intake, stats)
