@@ -39,6 +39,7 @@ from processing.errors import InputError
 log = logging.getLogger(__name__)
 
 POLL_S = 0.05
+RELAY_BAUDRATE = 9600
 _LINE_END = re.compile(r"[\r\n]+")
 
 
@@ -60,10 +61,25 @@ class AuxOutput:
     command: str = "XO"
 
 
+def send_once(path: str, baudrate: int, data: bytes) -> None:
+    """Open ``path``, write ``data``, wait until it is sent and close the port: the laser cut
+    without its driver (station.daemon.supervisor), which reads no reply (the next driver
+    clears its input before every command)."""
+    port = open_port(path, baudrate)
+    try:
+        port.write(data)
+        port.flush()
+    except serial.SerialException as exc:
+        raise DeviceError(path, f"write failed ({exc})") from exc
+    finally:
+        port.close()
+
+
 class SerialRelay:
     """A relay on its own serial port switching the laser with fixed on/off byte strings."""
 
-    def __init__(self, port: str, on: bytes, off: bytes, baudrate: int = 9600) -> None:
+    def __init__(self, port: str, on: bytes, off: bytes, baudrate: int = RELAY_BAUDRATE
+                 ) -> None:
         if not on or not off or on == off:
             raise ValueError("relay on and off byte strings must be distinct and non-empty")
         self.path = port

@@ -2,9 +2,15 @@
 
 Moves do not block the process: ``move`` sends the targets and returns, and ``position``
 reports where the unit is and whether it still moves. The laser is switched on only for a
-lease (``lease_s``) that the orchestrator renews; when it runs out, or the process ends in any
-way, the laser goes off. An orchestrator that dies with the laser on therefore cannot leave it
-on for longer than one lease.
+lease (``lease_s``): ``laser on`` without a lease grants a new one and answers its id, and
+the orchestrator renews it by sending ``laser on`` with that id and the (monotonic, the
+host's) time it sent the renewal, before the lease runs out. The lease is checked against
+the monotonic clock before every command and whenever the loop is idle; once it has run out
+the laser is off and the lease is gone, so a renewal sent late (an orchestrator resumed after
+a stop) is refused rather than switching the laser on again. A renewal sent in time counts
+even if this loop reads it late (a slow serial exchange held it up). The
+laser also goes off when the process ends in any way; a driver that is itself stopped or
+killed is the supervisor's to cut (station.daemon.supervisor).
 """
 
 from __future__ import annotations
@@ -13,6 +19,7 @@ import logging
 import time
 from typing import Any
 
+from drivers.errors import DeviceError
 from drivers.pantilt import PanTiltUnit
 from station.runtime.sockets import Handler
 
@@ -27,11 +34,19 @@ class PanTiltDevice:
         self.default_lease_s = default_lease_s
         self.laser_on = False
         self.lease_until = 0.0
+        self.lease_id = 0  # of the lease the laser is on for; 0 when off
+        self._leases_granted = 0
         self.target: tuple[int, int] | None = None  # positions
 
     def handlers(self) -> dict[str, Handler]:
-        return {"move": self.move, "speed": self.speed, "position": self.position,
-                "laser": self.laser, "limits": self.limits}
+        def lease_checked(handler: Handler) -> Handler:
+            def checked(**args: Any) -> Any:
+                self.expire_lease()
+                return handler(**args)
+            return checked
+        return {"laser": self.laser, **{name: lease_checked(handler) for name, handler in {
+            "move": self.move, "speed": self.speed, "position": self.position,
+            "limits": self.limits}.items()}}
 
     def move(self, pan_deg: float, tilt_deg: float) -> dict[str, Any]:
         self.unit.move_to(float(pan_deg), float(tilt_deg), wait=False)
@@ -55,30 +70,51 @@ class PanTiltDevice:
         return {"pan_deg": list(self.unit.pan.limits_deg),
                 "tilt_deg": list(self.unit.tilt.limits_deg)}
 
-    def laser(self, on: bool, lease_s: float | None = None) -> dict[str, Any]:
-        """Switch the laser; on lasts ``lease_s`` unless renewed by another ``laser`` on."""
+    def laser(self, on: bool, lease_s: float | None = None, lease: int | None = None,
+              sent_at: float | None = None) -> dict[str, Any]:
+        """Switch the laser; on lasts ``lease_s`` (s). Without ``lease`` a new lease is
+        granted; with the id of the current lease, sent (``sent_at``, monotonic s) before it
+        ran out, it is renewed; any other renewal is refused and the laser is off."""
         if on:
-            lease = self.default_lease_s if lease_s is None else float(lease_s)
-            if not lease > 0:
+            duration = self.default_lease_s if lease_s is None else float(lease_s)
+            if not duration > 0:
                 raise ValueError("lease_s must be positive")
-            self.unit.laser(True)
-            self.laser_on = True
-            self.lease_until = time.monotonic() + lease
+            if lease is not None:
+                sent = time.monotonic() if sent_at is None else float(sent_at)
+                if not (self.laser_on and int(lease) == self.lease_id
+                        and sent <= self.lease_until):
+                    self.expire_lease()
+                    raise DeviceError(self.unit.path, f"the laser's lease {lease} has run "
+                                                      "out; the laser is off")
+                self.lease_until = time.monotonic() + duration
+            else:
+                self.expire_lease()
+                self.unit.laser(True)
+                self._leases_granted += 1
+                self.lease_id = self._leases_granted
+                self.laser_on = True
+                self.lease_until = time.monotonic() + duration
         else:
             self._off()
-        return {"laser": "on" if self.laser_on else "off", "time": time.monotonic()}
+        return {"laser": "on" if self.laser_on else "off", "lease": self.lease_id,
+                "time": time.monotonic()}
 
     def _off(self) -> None:
         self.laser_on = False
+        self.lease_id = 0
         self.unit.laser(False)
+
+    def expire_lease(self) -> None:
+        """The laser off if its lease has run out (monotonic clock)."""
+        if self.laser_on and time.monotonic() > self.lease_until:
+            log.warning("laser lease %d ran out: switching the laser off", self.lease_id)
+            self._off()
 
     def idle_timeout(self) -> float:
         return 0.05
 
     def idle(self) -> None:
-        if self.laser_on and time.monotonic() > self.lease_until:
-            log.warning("laser lease expired: switching the laser off")
-            self._off()
+        self.expire_lease()
 
     def detail(self) -> dict[str, Any]:
         return {"device": self.unit.path, "laser": "on" if self.laser_on else "off"}
@@ -86,4 +122,5 @@ class PanTiltDevice:
     def close(self) -> None:
         """Laser off and port closed (PanTiltUnit.close switches the laser off first)."""
         self.laser_on = False
+        self.lease_id = 0
         self.unit.close()

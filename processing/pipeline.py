@@ -16,6 +16,7 @@ import numpy as np
 from processing.camera import Camera
 from processing.depth_image import DepthImage, build_depth_image
 from processing.flatten import flatten_mesh
+from processing.mesh_parts import largest_part
 from processing.meshing import SurfaceMesh, mesh_from_depth_image
 from processing.restore_defaults import DEFAULT_DPI, DEFAULT_MESH_SPACING_PX
 from processing.shading import ShadingOptions, correct_shading
@@ -126,7 +127,9 @@ def _flatten(
     report: dict[str, object],
 ) -> tuple[np.ndarray, float, SurfaceMesh, np.ndarray]:
     with timer.stage("mesh"):
-        mesh = mesh_from_depth_image(depth, options.mesh_spacing_px)
+        mesh, dropped = largest_part(mesh_from_depth_image(depth, options.mesh_spacing_px))
+    if dropped.parts > 1:
+        report["mesh_parts_dropped"] = dropped.as_dict()
     report["mesh_vertices"] = len(mesh.vertices)
     report["mesh_triangles"] = len(mesh.faces)
     with timer.stage("flatten"):

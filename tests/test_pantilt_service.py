@@ -1,4 +1,5 @@
-"""The pan/tilt driver process's device against the emulated unit: the laser's lease."""
+"""The pan/tilt driver process's device against the emulated unit: the laser's lease, checked
+before every command, renewed by its id and never renewed once it has run out."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ from types import SimpleNamespace
 import pytest
 
 from drivers import pantilt_service
+from drivers.errors import DeviceError
 from drivers.pantilt import PanTiltUnit
 from drivers.pantilt_service import PanTiltDevice
 from sim.ptu_emulator import PtuEmulator
@@ -37,12 +39,13 @@ def test_the_laser_goes_off_when_its_lease_runs_out(device, clock) -> None:
 
 def test_renewing_the_lease_keeps_the_laser_on(device, clock) -> None:
     device, emulator = device
+    lease = device.laser(True, lease_s=0.2)["lease"]
     for _ in range(4):
-        device.laser(True, lease_s=0.2)
         clock.advance(0.15)
         device.idle()
+        assert device.laser(True, lease_s=0.2, lease=lease)["lease"] == lease
     assert emulator.state().laser_on
-    clock.advance(0.1)  # 0.25 s since the last renewal
+    clock.advance(0.25)  # since the last renewal
     device.idle()
     assert not emulator.state().laser_on
     with pytest.raises(ValueError, match="lease_s"):
@@ -62,4 +65,28 @@ def test_moves_do_not_block_and_closing_switches_the_laser_off(device, clock) ->
     assert device.position()["tilt_deg"] == pytest.approx(5.0, abs=0.06)
     device.laser(True)
     device.close()
+    assert not emulator.state().laser_on
+
+
+def test_a_renewal_after_the_lease_ran_out_is_refused_and_the_laser_stays_off(device,
+                                                                              clock) -> None:
+    """An orchestrator stopped (SIGSTOP) past its lease and then resumed must not switch the
+    laser on again: its renewal names a lease that is gone."""
+    device, emulator = device
+    lease = device.laser(True, lease_s=0.2)["lease"]
+    clock.advance(0.3)  # the loop never idled: the next command finds the lease run out
+    handlers = device.handlers()
+    with pytest.raises(DeviceError, match=f"lease {lease} has run out"):
+        handlers["laser"](on=True, lease_s=0.2, lease=lease)
+    assert not emulator.state().laser_on and device.detail()["laser"] == "off"
+    fresh = handlers["laser"](on=True, lease_s=0.2)  # a new sweep gets a new lease
+    assert fresh["lease"] != lease and emulator.state().laser_on
+
+
+def test_every_command_checks_the_lease_first(device, clock) -> None:
+    device, emulator = device
+    handlers = device.handlers()
+    handlers["laser"](on=True, lease_s=0.2)
+    clock.advance(0.25)
+    handlers["position"]()  # a busy loop that never idles still ends the lease
     assert not emulator.state().laser_on

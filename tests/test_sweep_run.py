@@ -27,7 +27,14 @@ from station.sweep.plan import (
     Speed,
     StreamStripes,
 )
-from station.sweep.run import RigClients, SweepRun, missed_slot_tilts, stream_pair_tilts
+from station.sweep.run import (
+    RigClients,
+    SweepRun,
+    SweepStats,
+    check_stripes_found,
+    missed_slot_tilts,
+    stream_pair_tilts,
+)
 
 
 class FakeDriver:
@@ -52,6 +59,7 @@ class FakeDriver:
 class FakeMonitor:
     def __init__(self) -> None:
         self.silent_sources: list[str] = []
+        self.heartbeats: dict[str, SimpleNamespace] = {}  # name: the last heartbeat (its pid)
         self.polls = 0  # how often the run has looked for heartbeats
 
     def poll(self, timeout_s: float = 0.0) -> None:
@@ -67,7 +75,8 @@ def rig():
     frames = context.socket(zmq.PULL)
     frames.bind(f"inproc://frames-{uuid.uuid4().hex}")
     pantilt = FakeDriver()
-    rig = RigClients(pantilt=pantilt, cameras={"left": FakeDriver(), "right": FakeDriver()},
+    rig = RigClients(pantilt=pantilt, lease=FakeDriver(),
+                     cameras={"left": FakeDriver(), "right": FakeDriver()},
                      still=FakeDriver(payload=b"\x89PNG..."), frames=frames,
                      monitor=FakeMonitor(), drivers=["driver-left"])
     yield rig
@@ -99,6 +108,36 @@ def test_an_abort_or_a_silent_driver_ends_the_sweep_with_the_laser_off(rig) -> N
     assert lasers(rig.pantilt)[-1] is False
     # A silent camera is not asked to stop.
     assert [op for op, _ in rig.cameras["left"].calls][-1] == "start"
+
+
+def test_a_driver_restarted_during_the_sweep_ends_it_with_the_laser_off(rig) -> None:
+    """A driver that was killed and restarted mid-sweep has lost its state (the pan/tilt
+    unit's target, a camera's stream): its heartbeats come from a new pid."""
+    rig.monitor.heartbeats["driver-left"] = SimpleNamespace(pid=100)
+
+    class Restarting(FakeDriver):
+        def call(self, op, timeout_s=None, **args):
+            if op == "move":
+                rig.monitor.heartbeats["driver-left"] = SimpleNamespace(pid=101)
+            return super().call(op, timeout_s, **args)
+    rig.pantilt = Restarting()
+    with pytest.raises(SweepError, match=r"driver-left restarted during the sweep \(pid 100, "
+                                         r"now 101\)"):
+        SweepRun(rig, video_cameras(), 30.0).execute(
+            [Laser(True), Move(0.0, 5.0), Settle(0.01), CaptureStill()])
+    assert lasers(rig.pantilt)[-1] is False
+
+
+@pytest.mark.parametrize(("pairs", "found", "error"), [
+    (0, 0, "took no stripe pair"), (100, 59, r"only 59 of 100 stripe pairs \(59%\)"),
+    (100, 60, None), (10, 10, None)])
+def test_a_sweep_whose_pairs_lack_the_stripe_fails(pairs, found, error) -> None:
+    stats = SweepStats(pairs=pairs, stripes_found=found)
+    if error is None:
+        check_stripes_found(stats, 0.6)
+    else:
+        with pytest.raises(SweepError, match=error):
+            check_stripes_found(stats, 0.6)
 
 
 def test_a_run_pauses_at_a_checkpoint_until_resumed(rig) -> None:

@@ -7,6 +7,7 @@ import argparse
 
 from station.cli.main import station_home
 from station.runtime.config import config_or_default
+from station.runtime.parent_death import end_with_supervisor
 from station.runtime.process_log import configure_process_log
 
 
@@ -20,6 +21,7 @@ def process_name(args: argparse.Namespace) -> str:
 def run(args: argparse.Namespace) -> int:
     home = station_home(args)
     configure_process_log(process_name(args))
+    end_with_supervisor()
     if args.command == "driver":
         from station.daemon.driver_process import run_driver
 

@@ -16,6 +16,7 @@ import zmq
 from processing.errors import InputError
 from station.console.progress_line import ProgressLine
 from station.daemon.job_queue import JobQueue
+from station.daemon.station_lock import station_lock
 from station.daemon.supervisor import Supervisor, pid_file
 from station.runtime.config import config_or_default
 from station.runtime.home import StationHome
@@ -32,19 +33,14 @@ def _supervisor(home: StationHome, timeout_s: float = 3.0) -> RequestClient:
 
 
 def run_up(config_path: Path | None, home: StationHome) -> dict[str, Any]:
-    """Run the station's supervisor in the foreground until it is stopped."""
-    if pid_file(home).exists():
-        pid = int(pid_file(home).read_text().split()[0])
-        try:
-            os.kill(pid, 0)
-            raise InputError(home.root, f"a station is already running here (pid {pid})")
-        except ProcessLookupError:
-            pid_file(home).unlink()
+    """Run the station's supervisor in the foreground until it is stopped; refused while
+    another station runs on ``home`` (station.daemon.station_lock)."""
     config = config_or_default(config_path)
     if config.remote is not None:
         raise InputError(config_path, "has [remote]: this machine only processes; start its "
                                       "workers with `station worker --name NAME --config FILE`")
-    Supervisor(home, config, config_path).run()
+    with station_lock(home, pid_file(home)):
+        Supervisor(home, config, config_path).run()
     return {"stopped": True}
 
 

@@ -20,6 +20,7 @@ from drivers.video import FrameSource, V4l2Source
 from drivers.video_service import VideoDevice
 from processing.errors import InputError
 from station import simulator
+from station.daemon.laser_cut import ptu_port
 from station.runtime.config import StationConfig
 from station.runtime.home import StationHome
 
@@ -38,11 +39,6 @@ def driver_kind(kind: str | None, name: str) -> str:
 def process_name(name: str) -> str:
     """The station process name of a device's driver (docs/formats.md, "Running station")."""
     return f"driver-{name}"
-
-
-def ptu_port(config: StationConfig, home: StationHome) -> str:
-    """The pan/tilt unit's serial port: the configured one, else the simulated unit's."""
-    return config.pantilt.port or str(home.sim_rig.ptu)
 
 
 def video_device(config: StationConfig, home: StationHome, name: str,
@@ -82,3 +78,4 @@ def pantilt_device(config: StationConfig, home: StationHome) -> PanTiltDevice:
         laser = AuxOutput(settings.aux_command)
     unit = PanTiltUnit(ptu_port(config, home), settings.baudrate, laser=laser)
     return PanTiltDevice(unit, settings.laser_lease_s)
+

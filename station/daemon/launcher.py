@@ -22,6 +22,7 @@ import zmq
 from processing.errors import StationError
 from station.runtime.config import StationConfig
 from station.runtime.home import DRIVERS, StationHome
+from station.runtime.parent_death import SUPERVISOR_PID_VARIABLE
 from station.runtime.process_log import LOG_FILE_VARIABLE
 from station.runtime.sockets import PeerTimeoutError, RequestClient, StatusMonitor
 from station.runtime.waiting import wait_until
@@ -48,7 +49,8 @@ def log_path(home: StationHome, name: str) -> Path:
 def station_process(home: StationHome, config: Path | None, *command: str) -> subprocess.Popen:
     """One ``station`` sub-command as a child process logging to HOME/logs/NAME.log, NAME
     being the process name (``driver-left``, ``worker-1``, ...): its standard error goes there,
-    and a long-running process's log lines too, rotated by size (station.runtime.process_log)."""
+    and a long-running process's log lines too, rotated by size (station.runtime.process_log).
+    A long-running one also ends when this process dies (station.runtime.parent_death)."""
     log = log_path(home, _process_name(command))
     log.parent.mkdir(parents=True, exist_ok=True)
     options = () if config is None else ("--config", str(config))
@@ -56,7 +58,8 @@ def station_process(home: StationHome, config: Path | None, *command: str) -> su
         process = subprocess.Popen([sys.executable, "-m", "station.cli", "--home",
                                     str(home.root), *command, *options],
                                    stdout=subprocess.DEVNULL, stderr=stderr,
-                                   env={**os.environ, LOG_FILE_VARIABLE: str(log)})
+                                   env={**os.environ, LOG_FILE_VARIABLE: str(log),
+                                        SUPERVISOR_PID_VARIABLE: str(os.getpid())})
     process.log = log  # type: ignore[attr-defined]
     return process
 

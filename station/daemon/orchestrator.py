@@ -18,7 +18,7 @@ import zmq
 
 from station.daemon.job_queue import JobQueue
 from station.runtime.config import StationConfig
-from station.runtime.home import StationHome
+from station.runtime.home import SUPERVISOR, StationHome
 from station.runtime.lifecycle import running
 from station.runtime.sockets import ControlServer, StatusPublisher
 from station.sweep.scan import scan_to_bundle
@@ -65,7 +65,8 @@ class Orchestrator:
                     log.info("scan %s: sweeping", scan_id)
                     swept = scan_to_bundle(self.config, self.home, self.publisher,
                                            scan_id=scan_id, title=title, output=bundle,
-                                           abort=self.stopping, operator=operator, notes=notes)
+                                           abort=self.stopping, operator=operator, notes=notes,
+                                           also_watched=(SUPERVISOR,))
                     queue.enqueue(scan_id, bundle)
                     log.info("scan %s: queued; %s", scan_id, ", ".join(
                         f"{key} {value}" for key, value in swept.items() if key != "bundle"))

@@ -2,7 +2,10 @@
 
 It starts the simulated rig (if configured), the four drivers, the orchestrator and N workers
 as child processes, restarts any that exits unexpectedly (at most ``RESTARTS`` times in
-``RESTART_WINDOW_S``, after which it is ``failed``), and answers the workers' requests to the
+``RESTART_WINDOW_S``, after which it is ``failed``), kills and restarts any whose heartbeat
+has stopped (a process stopped or hung: STALLED_AFTER_S, and LASER_STALLED_AFTER_S for the
+pan/tilt driver, whose death is followed at once by the laser cut on the unit's own port,
+station.daemon.laser_cut), and answers the workers' requests to the
 job dispatcher (station.daemon.dispatcher) on its control endpoint, and on a tcp endpoint for
 workers on other machines if configured; expired leases are requeued every second.
 ``status`` reports every process with its heartbeat age, the laser and the queue; ``down``
@@ -23,6 +26,7 @@ from typing import Any
 import zmq
 
 from station.daemon.dispatcher import Dispatcher
+from station.daemon.laser_cut import cut_laser
 from station.daemon.launcher import (
     DRIVER_COMMANDS,
     SIM_RIG,
@@ -31,16 +35,23 @@ from station.daemon.launcher import (
     stop_all,
     wait_running,
 )
+from station.daemon.station_lock import record_children
 from station.runtime.config import StationConfig
-from station.runtime.home import StationHome
+from station.runtime.home import SUPERVISOR, StationHome
 from station.runtime.lifecycle import running
+from station.runtime.messages import Heartbeat
 from station.runtime.sockets import ControlServer, StatusMonitor, StatusPublisher
 
 log = logging.getLogger(__name__)
-NAME = "supervisor"
+NAME = SUPERVISOR
 RESTARTS = 5
 RESTART_WINDOW_S = 60.0
 STARTUP_TIMEOUT_S = 60.0
+STALLED_AFTER_S = 5.0  # s without a heartbeat: a child is killed and restarted
+LASER_STALLED_AFTER_S = 1.0  # the same for the pan/tilt driver, then the laser is cut
+LASER_DRIVER = "driver-pantilt"
+LOOP_GAP_S = 0.5  # a main loop turn later than this: the supervisor itself was not listening
+LOOP_STALL_S = 2.0  # no main loop turn for this long: its heartbeats stop (a hung supervisor)
 
 
 def pid_file(home: StationHome) -> Path:
@@ -75,6 +86,8 @@ class Supervisor:
         self.remote_server = self.dispatcher.remote_server(context, NAME)
         self.monitor = StatusMonitor(context, [home.endpoint(n, "status")
                                                for n in self.commands if n != "sim-rig"])
+        self.listening_since = time.monotonic()  # since the main loop last turned late
+        self.last_turn = time.monotonic()
 
     def _serve(self, timeout_s: float) -> None:
         self.server.serve_one(timeout_s)
@@ -83,6 +96,7 @@ class Supervisor:
 
     def _start(self, name: str) -> None:
         self.processes[name] = station_process(self.home, self.config_path, *self.commands[name])
+        record_children(self.home, (p.pid for p in self.processes.values()))
 
     def start(self) -> None:
         """Start every child and wait until the drivers run."""
@@ -90,6 +104,7 @@ class Supervisor:
             return
         self.processes.update(start_processes(self.home, self.config_path, self.commands,
                                               STARTUP_TIMEOUT_S))
+        record_children(self.home, (p.pid for p in self.processes.values()))
         try:
             wait_running(self.home, {n: p for n, p in self.processes.items()
                                      if n in DRIVER_COMMANDS}, STARTUP_TIMEOUT_S)
@@ -121,9 +136,42 @@ class Supervisor:
         self.stopping = True
         return {"stopping": True}
 
+    def _heartbeat(self, name: str) -> Heartbeat | None:
+        """The last heartbeat of child ``name``'s current process (not of the one before a
+        restart), or None."""
+        heartbeat = self.monitor.heartbeats.get(name)
+        process = self.processes.get(name)
+        return heartbeat if heartbeat and process and heartbeat.pid == process.pid else None
+
+    def _kill_stalled(self) -> None:
+        """Kill each running child whose heartbeats have stopped for longer than its limit,
+        counted only while this loop has been listening (a supervisor resumed after a stop
+        hears everyone late, and kills nobody for it)."""
+        now = time.monotonic()
+        for name, process in self.processes.items():
+            heard = self.monitor.last_seen.get(name)
+            if name == "sim-rig" or self._heartbeat(name) is None \
+                    or self.states[name] != "running" or process.poll() is not None:
+                continue
+            limit = LASER_STALLED_AFTER_S if name == LASER_DRIVER else STALLED_AFTER_S
+            silent_s = now - max(heard, self.listening_since)
+            if silent_s > limit:
+                log.error("%s stopped answering (no heartbeat for %.1f s); killing it", name,
+                          now - heard)
+                process.kill()
+                process.wait()
+
+    def _cut_laser(self) -> None:
+        try:
+            cut_laser(self.config, self.home)
+            log.warning("laser cut on the unit's port after %s ended", LASER_DRIVER)
+        except Exception as exc:  # the restarted driver switches it off when it connects
+            log.error("could not cut the laser after %s ended: %s", LASER_DRIVER, exc)
+
     def _supervise(self) -> None:
+        self._kill_stalled()
         for name, process in list(self.processes.items()):
-            heartbeat = self.monitor.heartbeats.get(name)
+            heartbeat = self._heartbeat(name)
             if process.poll() is None:
                 if self.states[name] in ("starting", "restarting") and (
                         name == "sim-rig" or (heartbeat and heartbeat.state == "running")):
@@ -131,6 +179,8 @@ class Supervisor:
                 continue
             if self.states[name] == "failed":
                 continue
+            if name == LASER_DRIVER:
+                self._cut_laser()
             history = self.restarts[name]
             now = time.monotonic()
             while history and now - history[0] > RESTART_WINDOW_S:
@@ -144,17 +194,31 @@ class Supervisor:
             self.states[name] = "restarting"
             self._start(name)
 
+    def _loop_turning(self) -> bool:
+        """Whether heartbeats should go out: while starting, or the main loop turned lately."""
+        return self.publisher.state != "running" \
+            or time.monotonic() - self.last_turn < LOOP_STALL_S
+
+    def _turn(self) -> None:
+        """Note the time of this main loop turn (a late one restarts ``listening_since``)."""
+        now = time.monotonic()
+        if now - self.last_turn > LOOP_GAP_S:
+            self.listening_since = now
+        self.last_turn = now
+
     def run(self) -> None:
         pid_file(self.home).parent.mkdir(parents=True, exist_ok=True)
         pid_file(self.home).write_text(f"{os.getpid()}\n")
         try:
-            with running(self.publisher, self.down, start=self.start) as watchdog:
+            with running(self.publisher, self.down, start=self.start,
+                         alive=self._loop_turning) as watchdog:
                 try:
                     next_expiry = 0.0
                     while not self.stopping:
                         watchdog.ping()
                         self._serve(0.05)
                         self.monitor.poll(0.0)
+                        self._turn()
                         self._supervise()
                         if time.monotonic() > next_expiry:
                             self.dispatcher.queue.expire_leases()

@@ -87,6 +87,8 @@ class SweepConfig(_Section):
     stripes: int = Field(640, gt=1)  # step: stripe count; continuous: frames (0.44 mm apart)
     backgrounds: int = Field(4, gt=0)  # laser-off stereo pairs averaged as background
     settle_s: float = Field(0.05, ge=0)
+    # A sweep in which fewer of the stripe pairs show the stripe fails (laser or camera fault).
+    min_stripe_fraction: float = Field(0.6, ge=0, le=1)
 
     @model_validator(mode="after")
     def _range(self) -> SweepConfig:

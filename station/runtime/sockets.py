@@ -46,7 +46,7 @@ from station.runtime.messages import (
 )
 
 log = logging.getLogger(__name__)
-HEARTBEAT_PERIOD_S = 0.5
+HEARTBEAT_PERIOD_S = 0.25
 SILENT_AFTER_S = 2.0
 LINGER_MS = 200
 

@@ -10,8 +10,12 @@ stripes come (processing.streaming_smoothing), so frames are never held, memory 
 however long the sweep, and little is left to do when it ends. Sequence gaps and frames the
 cameras dropped are counted, not hidden.
 
-The laser is leased and renewed while it is on, and switched off in a ``finally`` on every way
-out: completion, an error, an abort (``stop``), or a driver that falls silent.
+The laser is leased for LEASE_S, the lease renewed from a thread of its own while the sweep
+makes progress (station.sweep.laser_lease), so an orchestrator that stops or hangs leaves it
+on for at most LEASE_S, and one that wakes up after a stop finds its renewal refused and ends
+the sweep. It is switched off in a
+``finally`` on every way out: completion, an error, an abort (``stop``), or a driver (or the
+supervisor) that falls silent for SILENT_S.
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ from processing.stripe_stereo import (
 from station.runtime.messages import FrameHeader, GapDetector, frame_array
 from station.runtime.sockets import RequestClient, StatusMonitor, receive
 from station.sweep.errors import SweepError
+from station.sweep.laser_lease import LEASE_S, LaserLease
 from station.sweep.plan import (
     AwaitArrival,
     CaptureStill,
@@ -56,7 +61,7 @@ from station.sweep.plan import (
 )
 
 log = logging.getLogger(__name__)
-LEASE_S = 3.0
+SILENT_S = 1.2  # s without a heartbeat from a watched process ends the sweep
 POSITION_POLL_S = 0.1
 FRAME_WAIT_S = 5.0
 SIDES = ("left", "right")
@@ -67,6 +72,7 @@ class RigClients:
     """Connections to the driver processes."""
 
     pantilt: RequestClient
+    lease: RequestClient  # the pan/tilt driver again: the laser lease's renewals only
     cameras: dict[str, RequestClient]  # "left", "right"
     still: RequestClient
     frames: zmq.Socket  # PULL connected to both video drivers' frames endpoints
@@ -83,6 +89,7 @@ class SweepStats:
     sequence_gaps: int = 0
     device_drops: int = 0
     refilled: int = 0  # pairs taken afterwards for frame slots the stream missed
+    stripes_found: int = 0  # stripe pairs in which the laser stripe gave points
     seconds: float = 0.0
 
     def as_dict(self) -> dict[str, Any]:
@@ -169,13 +176,31 @@ def missed_slot_tilts(pair_tilts: np.ndarray, tilt_range: tuple[float, float], f
     return [float(tilt) for tilt in np.clip(missed, low, high)]
 
 
+def check_stripes_found(stats: SweepStats, min_fraction: float) -> None:
+    """SweepError unless at least ``min_fraction`` of the stripe pairs showed the stripe: a
+    laser that went off, or a camera that lost the page, leaves pairs without one, and the
+    page they cover would be missing from a scan called a success. ``min_fraction`` 0 checks
+    nothing."""
+    if min_fraction <= 0:
+        return
+    if stats.pairs == 0:
+        raise SweepError("the sweep took no stripe pair")
+    found = stats.stripes_found / stats.pairs
+    if found < min_fraction:
+        raise SweepError(f"only {stats.stripes_found} of {stats.pairs} stripe pairs "
+                         f"({found:.0%}) showed the laser stripe, below sweep."
+                         f"min_stripe_fraction = {min_fraction:g}; the laser or a camera "
+                         "failed during the sweep, or the sweep misses the page")
+
+
 class SweepRun:
     """Executes sweep plans on ``rig`` with the calibrated video pair ``cameras``."""
 
     def __init__(self, rig: RigClients, cameras: tuple[Camera, Camera], fps: float,
                  peaks: PeakOptions = DEFAULT_PEAKS, stereo: StereoOptions = DEFAULT_STEREO,
                  progress: Callable[[dict[str, Any]], None] | None = None,
-                 pair_sink: Callable[[str, np.ndarray, np.ndarray], None] | None = None):
+                 pair_sink: Callable[[str, np.ndarray, np.ndarray], None] | None = None,
+                 min_stripe_fraction: float = 0.0):
         self.rig = rig
         self.cameras = cameras
         self.fps = fps
@@ -183,16 +208,17 @@ class SweepRun:
         self.stereo = stereo
         self.progress = progress or (lambda _: None)
         self.pair_sink = pair_sink  # ("background" | "stripe", left, right): recordings
+        self.min_stripe_fraction = min_stripe_fraction
         self.abort = threading.Event()
         self.resume = threading.Event()
         self.resume.set()
         self._laser_on_at: float | None = None
         self._laser_off_at: float | None = None
-        self._lease_renewed = 0.0
+        self._lease = LaserLease(rig.lease)
         self._background: tuple[np.ndarray, np.ndarray] | None = None
         self._smoother = StreamingSmoother()
         self._points = 0
-        self._stripes_found = 0  # pairs whose stripe gave points
+        self._pids: dict[str, int] = {}  # of the watched processes, as first heard
         self._stream_times: list[float] = []  # exposure times of the stripe pairs processed
         self._positions: list[tuple[float, float]] = []  # (time, tilt) while streaming
         self._started = time.monotonic()
@@ -214,7 +240,7 @@ class SweepRun:
                     self._run_step(step, intake, stats)
         finally:
             self._laser_off_safely()
-            silent = set(self.rig.monitor.silent(self.rig.drivers, since=self._started))
+            silent = set(self.rig.monitor.silent(self.rig.drivers, SILENT_S, since=self._started))
             for name in SIDES:
                 if f"driver-{name}" in silent:
                     continue
@@ -224,6 +250,7 @@ class SweepRun:
                     log.warning("could not stop the %s camera: %s", name, exc)
         if still is None:
             raise SweepError("the plan ended without capturing the still image")
+        check_stripes_found(stats, self.min_stripe_fraction)
         stats.seconds = time.monotonic() - self._started
         points, weights, smoothed = self._smoother.finish()
         return SweepResult(StripeCloud(points, weights), smoothed, still[0], still[1], stats)
@@ -232,11 +259,18 @@ class SweepRun:
         if self.abort.is_set():
             raise SweepError("sweep aborted")
         self.rig.monitor.poll(0.0)
-        silent = self.rig.monitor.silent(self.rig.drivers, since=self._started)
+        silent = self.rig.monitor.silent(self.rig.drivers, SILENT_S, since=self._started)
         if silent:
-            raise SweepError(f"{silent[0]} went silent (no heartbeat for 2 s)")
-        if self._laser_on_at is not None and time.monotonic() - self._lease_renewed > LEASE_S / 3:
-            self._switch_laser(True)
+            raise SweepError(f"{silent[0]} went silent (no heartbeat for {SILENT_S:g} s)")
+        for name in self.rig.drivers:
+            heartbeat = self.rig.monitor.heartbeats.get(name)
+            if heartbeat is not None and self._pids.setdefault(name, heartbeat.pid) \
+                    != heartbeat.pid:
+                raise SweepError(f"{name} restarted during the sweep (pid "
+                                 f"{self._pids[name]}, now {heartbeat.pid})")
+        self._lease.progress()
+        if self._lease.error is not None:
+            raise SweepError(self._lease.error)
 
     def _run_step(self, step: Step, intake: _Intake, stats: SweepStats) -> None:
         if isinstance(step, Laser):
@@ -269,12 +303,17 @@ class SweepRun:
                 self._check(stats)
 
     def _switch_laser(self, on: bool) -> None:
+        """On (a new lease, kept by ``self._lease``) unless on already, or off; the driver's
+        confirmation time is kept for classifying frames."""
+        if on and self._laser_on_at is not None:
+            return
+        if not on:
+            self._lease.forget()
         reply, _ = self.rig.pantilt.call("laser", on=on, lease_s=LEASE_S)
         confirmed = float(reply.result.get("time", time.monotonic()))
         if on:
-            if self._laser_on_at is None:
-                self._laser_on_at = confirmed
-            self._lease_renewed = time.monotonic()
+            self._laser_on_at = confirmed
+            self._lease.granted(int(reply.result.get("lease", 0)))
         else:
             self._laser_on_at = None
             self._laser_off_at = confirmed
@@ -337,7 +376,7 @@ class SweepRun:
             self.pair_sink("stripe", pair.left, pair.right)
         self._smoother.add(cloud.points, cloud.weights)
         self._points += len(cloud)
-        self._stripes_found += bool(len(cloud))
+        stats.stripes_found += bool(len(cloud))
         self._stream_times.append(pair.timestamp)
         stats.pairs += 1
 
@@ -388,5 +427,5 @@ class SweepRun:
         done = stats.pairs / expected if expected else None
         eta = elapsed * (1.0 - done) / done if done else None
         return {"points": self._points, "pairs": stats.pairs, "fraction": done,
-                "coverage": self._stripes_found / stats.pairs if stats.pairs else None,
+                "coverage": stats.stripes_found / stats.pairs if stats.pairs else None,
                 "eta_s": eta, "elapsed_s": elapsed}

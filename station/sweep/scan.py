@@ -78,7 +78,10 @@ def tilt_range(config: StationConfig, home: StationHome, wait_s: float = TRUTHS_
     return float(low), float(high)
 
 
-def connect(context: zmq.Context, home: StationHome) -> RigClients:
+def connect(context: zmq.Context, home: StationHome, also_watched: tuple[str, ...] = ()
+            ) -> RigClients:
+    """Clients of the four drivers; the sweep ends if any of them, or of ``also_watched``
+    (the supervisor, for the orchestrator's sweeps), falls silent."""
     frames = open_socket(context, zmq.PULL, home.endpoint("driver-left", "frames"), bind=False)
     frames.connect(home.endpoint("driver-right", "frames"))
     frames.rcvhwm = 600
@@ -87,15 +90,17 @@ def connect(context: zmq.Context, home: StationHome) -> RigClients:
         return RequestClient(context, home.endpoint(name, "control"), "orchestrator")
 
     return RigClients(pantilt=client("driver-pantilt"),
+                      lease=RequestClient(context, home.endpoint("driver-pantilt", "control"),
+                                          "orchestrator", retries=0),
                       cameras={"left": client("driver-left"), "right": client("driver-right")},
                       still=client("driver-still"), frames=frames,
                       monitor=StatusMonitor(context, [home.endpoint(n, "status")
-                                                      for n in DRIVERS]),
-                      drivers=list(DRIVERS))
+                                                      for n in (*DRIVERS, *also_watched)]),
+                      drivers=[*DRIVERS, *also_watched])
 
 
 def close_rig(rig: RigClients) -> None:
-    for client in (rig.pantilt, rig.still, *rig.cameras.values()):
+    for client in (rig.pantilt, rig.lease, rig.still, *rig.cameras.values()):
         client.close()
     rig.frames.close()
     rig.monitor.close()
@@ -113,19 +118,22 @@ def cloud_colours(points: np.ndarray, still_camera: Camera, still: bytes) -> np.
 
 def scan_to_bundle(config: StationConfig, home: StationHome, publisher: StatusPublisher, *,
                    scan_id: str, title: str, output: Path, recording: Path | None = None,
-                   abort: threading.Event | None = None, **scan_fields: Any) -> dict[str, Any]:
+                   abort: threading.Event | None = None, also_watched: tuple[str, ...] = (),
+                   **scan_fields: Any) -> dict[str, Any]:
     """Run one sweep on the running drivers and write its scan bundle to ``output``; setting
-    ``abort`` ends the sweep (laser off) with a SweepError."""
+    ``abort``, or silence from a driver or from a process of ``also_watched``, ends the sweep
+    (laser off) with a SweepError."""
     cameras = rig_cameras(config, home)
     tilts = tilt_range(config, home)
     fps = sweep_fps(config)
-    rig = connect(zmq.Context.instance(), home)
+    rig = connect(zmq.Context.instance(), home, also_watched)
     recorder = SweepRecorder(recording, cameras) if recording else None
     try:
         run = SweepRun(rig, (cameras["left"], cameras["right"]), fps,
                        progress=lambda data: publisher.event("progress", scan_id=scan_id,
                                                              **data),
-                       pair_sink=recorder)
+                       pair_sink=recorder,
+                       min_stripe_fraction=config.sweep.min_stripe_fraction)
         if abort is not None:
             run.abort = abort
         # The plan is in the devices' own time (the simulated unit and cameras both run

@@ -1,0 +1,31 @@
+"""Children that end with their supervisor: a process that `station up` starts asks the kernel
+for SIGTERM when its parent dies (``prctl(PR_SET_PDEATHSIG)``), so a supervisor killed with
+SIGKILL leaves no driver, orchestrator or worker running unwatched; their SIGTERM handlers
+switch the laser off and stop cleanly, and the next `station up` starts afresh."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+from collections.abc import Mapping
+
+from processing.errors import StationError
+
+SUPERVISOR_PID_VARIABLE = "STATION_SUPERVISOR_PID"
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def end_with_supervisor(environ: Mapping[str, str] | None = None) -> None:
+    """If started by a supervisor (``$STATION_SUPERVISOR_PID``), be sent SIGTERM when it dies;
+    a StationError if it has died already (the parent is no longer that pid)."""
+    environ = os.environ if environ is None else environ
+    supervisor = environ.get(SUPERVISOR_PID_VARIABLE)
+    if not supervisor:
+        return
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) != 0:
+        raise OSError(ctypes.get_errno(), "prctl(PR_SET_PDEATHSIG) failed")
+    if os.getppid() != int(supervisor):
+        raise StationError(f"the supervisor (pid {supervisor}) that started this process has "
+                           "gone; not starting")
