@@ -96,6 +96,7 @@ def test_a_driver_killed_mid_sweep_ends_the_sweep_with_the_laser_off(station, tm
     os.kill(processes["driver-left"].pid, signal.SIGKILL)
     _, err = sweep.communicate(timeout=60)
     assert sweep.returncode != 0
-    assert err.strip().splitlines()[-1] == "station: driver-left went silent (no heartbeat for 1.2 s)"
+    assert err.strip().splitlines()[-1] \
+        == "station: driver-left went silent (no heartbeat for 1.2 s)"
     assert not state.at(time.monotonic()).laser_on
     assert not bundle.exists()

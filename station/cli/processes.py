@@ -21,7 +21,8 @@ def process_name(args: argparse.Namespace) -> str:
 def run(args: argparse.Namespace) -> int:
     home = station_home(args)
     configure_process_log(process_name(args))
-    end_with_supervisor()
+    if args.command != "sim-rig":  # simulated hardware outlives the software, as a rig does
+        end_with_supervisor()
     if args.command == "driver":
         from station.daemon.driver_process import run_driver
 

@@ -127,10 +127,18 @@ class Supervisor:
             processes[name] = {"pid": pid, "state": state,
                                "heartbeat_age_s": round(now - heard, 3) if heard else None,
                                "detail": heartbeat.detail if heartbeat else {}}
-        pantilt = self.monitor.heartbeats.get("driver-pantilt")
-        laser = pantilt.detail.get("laser", "unknown") if pantilt else "unknown"
-        return {"processes": processes, "laser": laser,
+        return {"processes": processes, "laser": self._laser_state(now),
                 "queue": self.dispatcher.queue.counts()}
+
+    def _laser_state(self, now: float) -> str:
+        """The laser as the pan/tilt driver last reported it, or ``unknown`` when the driver is
+        not heard from (stopped, restarting, or the one that reported it is gone)."""
+        heard = self.monitor.last_seen.get(LASER_DRIVER)
+        current = self._heartbeat(LASER_DRIVER) if self.children \
+            else self.monitor.heartbeats.get(LASER_DRIVER)
+        if current is None or heard is None or now - heard > LASER_STALLED_AFTER_S:
+            return "unknown"
+        return str(current.detail.get("laser", "unknown"))
 
     def down(self) -> dict[str, Any]:
         self.stopping = True

@@ -25,6 +25,7 @@ import numpy as np
 
 from processing.mesh_previews import over_white
 from station import __version__
+from station.formats.image_header import check_image_size
 from station.runtime.atomic_files import StagedFolder
 
 STAGING = ".staging"
@@ -32,7 +33,9 @@ PREVIEW_PX = 1024
 
 
 def preview(image_path: Path, target: Path) -> None:
-    """A PNG no larger than PREVIEW_PX of ``image_path`` (8 or 16 bit, any channels)."""
+    """A PNG no larger than PREVIEW_PX of ``image_path`` (8 or 16 bit, any channels); an
+    image too large to decode is an InputError naming it (station.formats.image_header)."""
+    check_image_size(image_path, image_path)
     image = cv2.imread(str(image_path), cv2.IMREAD_UNCHANGED)
     if image is None:
         return

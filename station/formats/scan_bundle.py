@@ -16,6 +16,7 @@ from calibration.calibration_file import load_calibration
 from processing.camera import Camera
 from processing.errors import InputError
 from processing.json_input import read_json_file
+from station.formats.image_header import check_image_size
 
 SCAN_FORMAT = "scanstation-scan/1"
 SCAN_ID_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,127}")
@@ -91,6 +92,7 @@ def read_rgb_image(path: Path) -> np.ndarray:
     path = Path(path)
     if not path.exists():
         raise InputError(path, "missing")
+    check_image_size(path, path)
     try:
         if path.suffix.lower() in (".tif", ".tiff"):
             image = tifffile.imread(path)

@@ -18,6 +18,7 @@ from calibration.calibration_file import load_calibration
 from processing.camera import Camera
 from processing.errors import InputError
 from processing.json_input import read_json_file
+from station.formats.image_header import check_image_size
 
 SWEEP_FORMAT = "scanstation-sweep/1"
 SIDES = ("left", "right")
@@ -50,6 +51,8 @@ class SweepRecording:
     def read_frame(self, side: str, index: int) -> np.ndarray:
         """Frame ``index`` of camera ``side`` as an (H, W) uint8 image."""
         path = self.frame_path(side, index)
+        if path.exists():
+            check_image_size(path, path)
         image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
         if image is None:
             problem = "is missing" if not path.exists() else "is not a readable image"

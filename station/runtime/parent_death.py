@@ -1,7 +1,9 @@
 """Children that end with their supervisor: a process that `station up` starts asks the kernel
 for SIGTERM when its parent dies (``prctl(PR_SET_PDEATHSIG)``), so a supervisor killed with
 SIGKILL leaves no driver, orchestrator or worker running unwatched; their SIGTERM handlers
-switch the laser off and stop cleanly, and the next `station up` starts afresh."""
+switch the laser off and stop cleanly, and the next `station up` starts afresh. The simulated
+rig is hardware and outlives them, as a real unit would (the next `station up` replaces it,
+station.daemon.station_lock)."""
 
 from __future__ import annotations
 

@@ -27,6 +27,7 @@ from processing.camera import Camera
 from processing.errors import InputError
 from processing.json_input import read_json_file
 from processing.point_colours import point_colours
+from station.formats.image_header import check_image_size
 from station.formats.scan_bundle_writer import scan_document, write_scan_bundle
 from station.formats.sweep_recorder import SweepRecorder
 from station.runtime.config import StationConfig, SweepConfig, config_or_default
@@ -108,6 +109,7 @@ def close_rig(rig: RigClients) -> None:
 
 def cloud_colours(points: np.ndarray, still_camera: Camera, still: bytes) -> np.ndarray:
     """The points' colours from the still image."""
+    check_image_size(still, "driver-still")
     image = cv2.imdecode(np.frombuffer(still, np.uint8), cv2.IMREAD_UNCHANGED)
     if image is None or image.ndim != 3:
         raise InputError("driver-still", "the captured still is not a readable colour image")

@@ -1,0 +1,83 @@
+"""Faults injected into a running station during a sweep with the laser on, one at a time:
+SIGKILL, and SIGSTOP then SIGCONT, of the processes that hold the laser's fate
+(bench.laser_faults injects them and measures; `python -m bench laser-faults` writes the
+table into docs/benchmarks.md). The laser's true state is read from the simulated unit itself,
+never from `station status`. For every fault the laser is off within 2 s, a process resumed
+after a stop does not switch it on again, the scan ends ``failed`` with its reason (never a
+partial page delivered), and the station runs the next scan without a person."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+
+import pytest
+
+from bench.laser_faults import (
+    CONFIG,
+    FAULTS,
+    all_running,
+    inject_fault,
+    scan_end,
+    scan_row,
+    seconds_until_laser_off,
+    start_scan_with_the_laser_on,
+    status,
+)
+from station.daemon.launcher import wait_until
+
+pytestmark = pytest.mark.system
+
+LASER_OFF_WITHIN_S = 2.0
+
+
+@pytest.fixture(scope="module")
+def station(module_stations):
+    home = module_stations.root / "home"
+    config = module_stations.config(CONFIG)
+    module_stations.up(home, config)
+    return home, config
+
+
+@pytest.mark.parametrize(("victim", "fault"), FAULTS, ids=[f"{v}-{f.name}" for v, f in FAULTS])
+def test_a_fault_during_a_sweep_switches_the_laser_off_within_2_s(station, module_stations,
+                                                                  victim, fault) -> None:
+    home, _ = station
+    outcome = inject_fault(home, victim, fault)
+    assert outcome.laser_off_after_s <= LASER_OFF_WITHIN_S, outcome
+    assert not outcome.on_again, outcome
+    ended = scan_end(home, outcome.scan_id)
+    assert ended.state == "failed" and ended.reason, ended
+    assert outcome.scan_id not in module_stations.bags(home)
+
+
+def test_the_station_delivers_the_next_scan_after_the_faults(station, module_stations) -> None:
+    home, _ = station
+    wait_until(lambda: all_running(home), 120, "every process running")
+    after = module_stations.json(home, "scan", "--title", "After the faults", "--wait", "--json")
+    assert after["state"] == "delivered", after
+
+
+def test_a_killed_supervisor_takes_its_children_with_it_and_the_next_up_resumes(
+        station, module_stations) -> None:
+    home, config = station
+    scan_id = start_scan_with_the_laser_on(home)
+    processes = status(home)["processes"]
+    children = [p["pid"] for name, p in processes.items()
+                if name not in ("supervisor", "sim-rig")]  # the simulated unit is hardware
+    os.kill(processes["supervisor"]["pid"], signal.SIGKILL)
+    assert seconds_until_laser_off(home, time.monotonic()) <= LASER_OFF_WITHIN_S
+
+    def gone(pid: int) -> bool:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z"
+    wait_until(lambda: all(gone(pid) for pid in children), 30, "the children's end")
+    module_stations.up(home, config)  # the lock is free again; nothing is left running
+    wait_until(lambda: scan_row(home, scan_id).state == "failed", 60, "the scan's failure")
+    after = module_stations.json(home, "scan", "--title", "After", "--wait", "--json")
+    assert after["state"] == "delivered", after
