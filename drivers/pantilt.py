@@ -19,6 +19,7 @@ import logging
 import math
 import os
 import re
+import termios
 import time
 from dataclasses import dataclass
 
@@ -163,6 +164,7 @@ class PanTiltUnit:
         self.motion_timeout = motion_timeout
         self._laser = laser
         self._buffer = ""
+        self.link_lost: str | None = None  # why the serial link failed, once it has
         self._closed = False
         self._port: serial.Serial | None = None
         atexit.register(self.close)
@@ -218,7 +220,8 @@ class PanTiltUnit:
                 text = reply_text(self._read_line(self._port, sent, deadline, wait), sent)
                 if text is not None:
                     return parse_reply(sent, text)
-        except serial.SerialException as exc:
+        except (serial.SerialException, termios.error) as exc:
+            self.link_lost = f"{self.path}: serial link failed ({exc})"
             raise DeviceError(self.path, f"serial link failed ({exc})") from exc
 
     def move_to(self, pan_deg: float, tilt_deg: float, wait: bool = True) -> None:
@@ -260,7 +263,7 @@ class PanTiltUnit:
         try:
             if isinstance(self._laser, SerialRelay):
                 self._laser.close()
-            else:
+            elif self.link_lost is None:  # a dead link takes no command (the supervisor cuts)
                 self.laser(False)
         finally:
             if self._port is not None:

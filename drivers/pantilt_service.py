@@ -113,6 +113,9 @@ class PanTiltDevice:
     def idle_timeout(self) -> float:
         return 0.05
 
+    def lost(self) -> str | None:
+        return self.unit.link_lost
+
     def idle(self) -> None:
         self.expire_lease()
 

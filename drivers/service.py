@@ -16,6 +16,7 @@ from typing import Any, Protocol
 
 import zmq
 
+from drivers.errors import DeviceError
 from station.runtime.home import StationHome
 from station.runtime.lifecycle import running
 from station.runtime.sockets import ControlServer, Handler, StatusPublisher
@@ -37,6 +38,10 @@ class Device(Protocol):
     def idle(self) -> None: ...
 
     def detail(self) -> dict[str, Any]: ...
+
+    def lost(self) -> str | None:
+        """Why the device is gone for good (its link failed), or None while it works."""
+        ...
 
     def close(self) -> None: ...
 
@@ -82,6 +87,9 @@ class DriverService:
                         self.publisher.detail = self.device.detail()
                         if not self.server.serve_one(self.device.idle_timeout()):
                             self.device.idle()
+                        if (lost := self.device.lost()) is not None:
+                            raise DeviceError(self.name, f"{lost}; exiting, to be restarted "
+                                                         "with the device opened afresh")
                 finally:
                     self.device.close()
         finally:

@@ -37,6 +37,9 @@ class StillDevice:
     def idle(self) -> None:
         return None
 
+    def lost(self) -> str | None:
+        return None  # each capture opens its own transaction and names its failure
+
     def detail(self) -> dict[str, Any]:
         info = self.camera.device_info
         model = f" ({info.manufacturer} {info.model}, serial {info.serial_number})" if info else ""

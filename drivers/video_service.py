@@ -62,6 +62,9 @@ class VideoDevice:
     def idle_timeout(self) -> float:
         return 0.0 if self.streaming else 0.05
 
+    def lost(self) -> str | None:
+        return None  # a camera that stops delivering is seen by the sweep (no frames)
+
     def idle(self) -> None:
         if not self.streaming:
             return

@@ -147,6 +147,8 @@ class Stations:
         """`station down` for each station still up (which must then exit 0; a test may have
         asked it to go down already), then stop the rigs."""
         from station.daemon.launcher import stop_all
+        from station.daemon.station_lock import kill_leftover_children
+        from station.runtime.home import StationHome
 
         failures = []
         for home, process in reversed(self._stations):
@@ -162,6 +164,8 @@ class Stations:
                                     f"({down.returncode}: {down.stderr.strip()})")
         for processes in reversed(self._rigs):
             stop_all(processes)
+        for home in {home for home, _ in self._stations}:  # what a killed station left
+            kill_leftover_children(StationHome(home))
         assert not failures, failures
 
 

@@ -90,3 +90,18 @@ def test_every_command_checks_the_lease_first(device, clock) -> None:
     clock.advance(0.25)
     handlers["position"]()  # a busy loop that never idles still ends the lease
     assert not emulator.state().laser_on
+
+
+def test_a_unit_whose_serial_link_died_is_lost_for_good() -> None:
+    """The serial peer went away (the unit unplugged, the simulated rig restarted): the
+    driver reports the device lost, so that its process exits and is restarted with the port
+    opened afresh, instead of failing every later command."""
+    emulator = PtuEmulator(time_scale=20.0)
+    with emulator:
+        unit = PanTiltUnit(emulator.port, timeout=2.0, retries=0)
+        device = PanTiltDevice(unit)
+        assert device.lost() is None
+    with pytest.raises(DeviceError, match="serial link failed"):
+        device.position()
+    assert "serial link failed" in device.lost()
+    device.close()

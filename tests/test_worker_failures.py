@@ -46,3 +46,25 @@ def test_any_error_of_a_job_is_its_failure_with_a_reason(error: BaseException, r
                                    "reason": reason})]
     unexpected = not isinstance(error, InputError)
     assert any(r.exc_info for r in caplog.records) is unexpected
+
+
+def test_a_sweep_failure_is_recorded_even_if_the_queue_refuses_at_first(monkeypatch) -> None:
+    from station.daemon import orchestrator
+
+    class FlakyQueue:
+        def __init__(self) -> None:
+            self.calls = 0
+            self.failed: list[tuple[str, str]] = []
+
+        def fail(self, scan_id: str, reason: str) -> None:
+            self.calls += 1
+            if self.calls < 3:
+                raise OSError(28, "No space left on device")
+            self.failed.append((scan_id, reason))
+    queue = FlakyQueue()
+    orchestrator.record_failure(queue, "scan-1", "sweep failed: x", wait_s=0.0)
+    assert queue.failed == [("scan-1", "sweep failed: x")] and queue.calls == 3
+    always = FlakyQueue()
+    always.calls = -10
+    with pytest.raises(OSError, match="No space"):
+        orchestrator.record_failure(always, "scan-2", "r", attempts=2, wait_s=0.0)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from typing import Any
 
 import zmq
@@ -25,6 +26,22 @@ from station.sweep.scan import scan_to_bundle
 
 log = logging.getLogger(__name__)
 NAME = "orchestrator"
+
+
+def record_failure(queue: JobQueue, scan_id: str, reason: str, attempts: int = 5,
+                   wait_s: float = 1.0) -> None:
+    """Mark the scan failed with ``reason``, trying again ``attempts`` times ``wait_s`` apart
+    while the queue cannot be written (a full disk, a locked database); then the error."""
+    for attempt in range(attempts):
+        try:
+            queue.fail(scan_id, reason)
+            return
+        except Exception as exc:
+            if attempt == attempts - 1:
+                raise
+            log.warning("scan %s: cannot record its failure yet (%s); trying again", scan_id,
+                        exc)
+            time.sleep(wait_s)
 
 
 class Orchestrator:
@@ -72,7 +89,9 @@ class Orchestrator:
                         f"{key} {value}" for key, value in swept.items() if key != "bundle"))
                 except Exception as exc:  # any sweep failure is the scan's reason
                     log.error("scan %s failed: %s", scan_id, exc)
-                    queue.fail(scan_id, f"sweep failed: {exc}")
+                    record_failure(queue, scan_id, f"sweep failed: {exc}")
+        except Exception:  # the queue cannot be opened or written: the next start marks the
+            log.exception("scan %s: its end could not be recorded", scan_id)  # scan failed
         finally:
             self.current = None
 

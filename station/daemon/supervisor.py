@@ -35,7 +35,7 @@ from station.daemon.launcher import (
     stop_all,
     wait_running,
 )
-from station.daemon.station_lock import record_children
+from station.daemon.station_lock import children_file, record_children
 from station.runtime.config import StationConfig
 from station.runtime.home import SUPERVISOR, StationHome
 from station.runtime.lifecycle import running
@@ -235,6 +235,7 @@ class Supervisor:
                     self.publisher.state = "stopped"
                     self.dispatcher.stopping = True  # workers finish their jobs, take no new ones
                     stop_all(self.processes, meanwhile=lambda: self._serve(0.05))
+                    children_file(self.home).unlink(missing_ok=True)
         finally:
             self.server.close()
             if self.remote_server is not None:

@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 
 from processing.mesh_previews import over_white
+from processing.metadata_text import metadata_line
 from station import __version__
 from station.formats.image_header import check_image_size
 from station.runtime.atomic_files import StagedFolder
@@ -70,15 +71,17 @@ def before_after(before: Path, after: Path, target: Path, gap_px: int = 16) -> N
 
 
 def bag_info(scan: dict[str, object]) -> dict[str, str]:
-    """bag-info.txt fields of a scan."""
-    info = {"External-Identifier": str(scan["scan_id"]), "Title": str(scan["title"]),
+    """bag-info.txt fields of a scan, people's text as one line each
+    (processing.metadata_text)."""
+    info = {"External-Identifier": str(scan["scan_id"]),
+            "Title": metadata_line(str(scan["title"])),
             "Source-Organization": "Document scanning station",
             "Station-Id": platform.node(), "Software": f"scanstation {__version__}",
             "Scan-Created": str(scan.get("created", ""))}
     if scan.get("operator"):
-        info["Contact-Name"] = str(scan["operator"])
+        info["Contact-Name"] = metadata_line(str(scan["operator"]))
     if scan.get("notes"):
-        info["Internal-Sender-Description"] = str(scan["notes"])
+        info["Internal-Sender-Description"] = metadata_line(str(scan["notes"]))
     if scan.get("reprocessed_from"):
         info["Reprocessed-From"] = str(scan["reprocessed_from"])
     return info

@@ -18,6 +18,7 @@ import numpy as np
 
 from processing.errors import InputError
 from processing.mesh_previews import mesh_previews
+from processing.metadata_text import metadata_line
 from processing.pipeline import RestoreOptions, RestoreResult, restore
 from processing.ply_writer import write_mesh_ply
 from processing.tiff_writer import TiffProvenance, quantize, write_archival_tiff
@@ -58,13 +59,15 @@ def _write_outputs(
     staging: Path, bundle: ScanBundle, result: RestoreResult, options: RestoreOptions,
     save_intermediates: bool,
 ) -> None:
+    title = metadata_line(str(bundle.scan["title"]))
     description = (f"Restored 2D content of scan {bundle.scan['scan_id']} "
-                   f"({bundle.scan['title']}): {options.describe()}.")
+                   f"({title}): {options.describe()}.")
     created = datetime.now().astimezone()
-    artist = operator if isinstance(operator := bundle.scan.get("operator"), str) else None
+    operator = bundle.scan.get("operator")
+    artist = metadata_line(operator) if isinstance(operator, str) else None
     provenance = TiffProvenance(
         description=description, software=SOFTWARE, created=created, artist=artist,
-        xmp=xmp_packet(title=str(bundle.scan["title"]), identifier=str(bundle.scan["scan_id"]),
+        xmp=xmp_packet(title=title, identifier=str(bundle.scan["scan_id"]),
                        description=description, software=SOFTWARE, created=created,
                        creator=artist),
     )

@@ -1,0 +1,19 @@
+"""People's text (titles, names, notes) made fit for one-line metadata fields: bag-info.txt
+values, XMP (XML 1.0 forbids most control characters) and TIFF ASCII/UTF-8 tags.
+
+Every character is kept as it is, in any script, with its combining marks, joiners and
+direction marks (Unicode category Cf), except control characters (category Cc: tabs, line
+breaks, escapes, DEL, C1) and the line and paragraph separators (Zl, Zp), which each become
+one space; the ends are stripped.
+"""
+
+from __future__ import annotations
+
+import unicodedata
+
+BREAKING = frozenset({"Cc", "Zl", "Zp"})
+
+
+def metadata_line(text: str) -> str:
+    """``text`` with each control character or line separator replaced by a space, stripped."""
+    return "".join(" " if unicodedata.category(c) in BREAKING else c for c in text).strip()
