@@ -4,16 +4,19 @@ SIGKILL, and SIGSTOP then SIGCONT, of the processes that hold the laser's fate
 table into docs/benchmarks.md). The laser's true state is read from the simulated unit itself,
 never from `station status`. For every fault the laser is off within 2 s, a process resumed
 after a stop does not switch it on again, the scan ends ``failed`` with its reason (never a
-partial page delivered), and the station runs the next scan without a person."""
+partial page delivered), and the station runs the next scan without a person, also after
+random, envelope-less and near-valid messages were sent to every control socket."""
 
 from __future__ import annotations
 
 import os
+import random
 import signal
 import time
 from pathlib import Path
 
 import pytest
+import zmq
 
 from bench.laser_faults import (
     CONFIG,
@@ -53,9 +56,32 @@ def test_a_fault_during_a_sweep_switches_the_laser_off_within_2_s(station, modul
     assert outcome.scan_id not in module_stations.bags(home)
 
 
-def test_the_station_delivers_the_next_scan_after_the_faults(station, module_stations) -> None:
+def junk_messages(seed: int) -> list[list[bytes]]:
+    """Envelope-less, random, near-valid and oversized messages, as a DEALER sends them."""
+    rng = random.Random(seed)
+    valid = b'{"kind": "request", "v": 1, "source": "x", "seq": 1, "op": "status", "args": {}}'
+    return [[b"x"], [b"", b"not json"], [b"", valid[:-3]], [b"", valid.replace(b"1", b"-1")],
+            [b"", b'{"kind": "request"' + b", " * 10000 + b"}"], [b"", b"[" * 100000],
+            [b"", valid, b"\0" * 1_000_000], [b""] * 50,
+            *[[rng.randbytes(rng.randrange(1, 300)) for _ in range(rng.randrange(1, 4))]
+              for _ in range(40)]]
+
+
+def test_after_the_faults_and_random_messages_to_every_socket_a_scan_is_delivered(
+        station, module_stations) -> None:
     home, _ = station
     wait_until(lambda: all_running(home), 120, "every process running")
+    context = zmq.Context.instance()
+    for endpoint in sorted((home / "run").glob("*.control")):
+        intruder = context.socket(zmq.DEALER)
+        intruder.connect(f"ipc://{endpoint}")
+        try:
+            for message in junk_messages(len(endpoint.name)):
+                intruder.send_multipart(message)
+        finally:
+            intruder.close(linger=1000)
+    time.sleep(1.5)  # longer than the sweep's and the supervisor's silence limits
+    assert all_running(home), status(home)
     after = module_stations.json(home, "scan", "--title", "After the faults", "--wait", "--json")
     assert after["state"] == "delivered", after
 

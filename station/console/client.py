@@ -8,6 +8,7 @@ import os
 import signal
 import sys
 import time
+import uuid
 from pathlib import Path
 from typing import Any
 
@@ -82,8 +83,8 @@ def run_scan(home: StationHome, *, title: str, operator: str | None = None,
         raise InputError(home.root, "no station is running here (start one with `station up`)")
     with RequestClient(zmq.Context.instance(), home.endpoint("orchestrator", "control"),
                        "console", timeout_s=5.0, retries=1) as client:
-        scan_id = client.call("scan", title=title, operator=operator,
-                              notes=notes)[0].result["scan_id"]
+        scan_id = client.call("scan", title=title, operator=operator, notes=notes,
+                              request=uuid.uuid4().hex)[0].result["scan_id"]
     workers = sorted(path.stem for path in home.run.glob("worker-*.status"))
     progress = ProgressLine(sys.stderr, enabled=wait and not quiet)
     with JobQueue(home.queue) as queue, StatusMonitor(

@@ -13,6 +13,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections import OrderedDict
 from typing import Any
 
 import zmq
@@ -26,6 +27,7 @@ from station.sweep.scan import scan_to_bundle
 
 log = logging.getLogger(__name__)
 NAME = "orchestrator"
+ANSWERS_KEPT = 100  # scan requests remembered, so that one sent again starts no second scan
 
 
 def record_failure(queue: JobQueue, scan_id: str, reason: str, attempts: int = 5,
@@ -53,6 +55,7 @@ class Orchestrator:
         self.queue = JobQueue(home.queue)
         self.stopping = threading.Event()
         self.current: str | None = None
+        self.answered: OrderedDict[str, dict[str, Any]] = OrderedDict()  # request id: answer
         self._thread: threading.Thread | None = None
         context = zmq.Context.instance()
         self.publisher = StatusPublisher(context, home.endpoint(NAME, "status"), NAME)
@@ -63,8 +66,12 @@ class Orchestrator:
             if scan.state == "scanning":
                 self.queue.fail(scan.scan_id, "the orchestrator stopped during the sweep")
 
-    def scan(self, title: str, operator: str | None = None, notes: str | None = None
-             ) -> dict[str, Any]:
+    def scan(self, title: str, operator: str | None = None, notes: str | None = None,
+             request: str | None = None) -> dict[str, Any]:
+        """Start a scan. ``request`` is the caller's id for this request: a request sent again
+        (its reply was lost) gets the first one's answer instead of a second scan."""
+        if request is not None and request in self.answered:
+            return self.answered[request]
         if self.current is not None:
             raise RuntimeError(f"scan {self.current} is still sweeping; try again when it ends")
         scan_id = self.queue.new_scan(title, operator, notes)
@@ -72,7 +79,12 @@ class Orchestrator:
         self._thread = threading.Thread(target=self._sweep, args=(scan_id, title, operator,
                                                                   notes), daemon=True)
         self._thread.start()
-        return {"scan_id": scan_id, "state": "scanning"}
+        answer = {"scan_id": scan_id, "state": "scanning"}
+        if request is not None:
+            self.answered[request] = answer
+            while len(self.answered) > ANSWERS_KEPT:
+                self.answered.popitem(last=False)
+        return answer
 
     def _sweep(self, scan_id: str, title: str, operator: str | None, notes: str | None) -> None:
         bundle = self.home.root / "bundles" / scan_id
