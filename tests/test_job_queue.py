@@ -109,3 +109,13 @@ def test_a_job_goes_over_the_wire_and_back_unchanged(tmp_path) -> None:
     assert job.bag_fields()["operator"] == "Zoë" and job.bundle == str(tmp_path / "bundle")
     with pytest.raises(InputError, match=r"^dispatcher: malformed job"):
         Job.from_message({"scan_id": "x"}, "dispatcher")
+
+
+def test_a_corrupt_queue_is_refused_in_one_line_and_left_as_it_is(tmp_path) -> None:
+    path = tmp_path / "queue.sqlite"
+    path.write_bytes(b"not a database, but somebody's file" * 100)
+    before = path.read_bytes()
+    with pytest.raises(InputError, match=r"queue.sqlite: cannot be opened as the station's "
+                                         r"queue \(file is not a database\); move it aside"):
+        JobQueue(path)
+    assert path.read_bytes() == before

@@ -68,3 +68,4 @@ def test_a_sweep_failure_is_recorded_even_if_the_queue_refuses_at_first(monkeypa
     always.calls = -10
     with pytest.raises(OSError, match="No space"):
         orchestrator.record_failure(always, "scan-2", "r", attempts=2, wait_s=0.0)
+

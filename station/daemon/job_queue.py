@@ -133,10 +133,16 @@ class JobQueue(ClosedOnExit):
         self.max_attempts = max_attempts
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
-        self._db.row_factory = sqlite3.Row
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=FULL")
-        self._db.executescript(SCHEMA)
+        try:
+            self._db.row_factory = sqlite3.Row
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute("PRAGMA synchronous=FULL")
+            self._db.executescript(SCHEMA)
+        except sqlite3.DatabaseError as exc:  # nothing was written: the file is left as it is
+            self._db.close()
+            raise InputError(self.path, f"cannot be opened as the station's queue ({exc}); "
+                                        "move it aside to start with an empty queue, or "
+                                        "make it writable") from None
 
     def close(self) -> None:
         self._db.close()
