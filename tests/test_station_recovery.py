@@ -81,3 +81,20 @@ def test_station_down_during_a_sweep_aborts_it_with_the_laser_off(stations) -> N
     finally:
         queue.close()
     assert scan.state == "failed" and "aborted" in scan.reason
+
+
+def test_a_station_whose_sockets_were_removed_stops_cleanly_saying_why(stations) -> None:
+    """HOME/run cleaned by hand leaves no process running unreachable: the supervisor sees
+    its control socket gone, stops everything and exits 1 with the reason."""
+    home, config = stations.root / "home", stations.config(CONFIG)
+    station_process = stations.up(home, config)
+    children = [p["pid"] for name, p in stations.status(home)["processes"].items()
+                if name != "supervisor"]
+    for socket_file in (home / "run").glob("*.control"):
+        socket_file.unlink()
+    assert station_process.wait(timeout=120) == 1
+    assert "supervisor.control was removed; the station stopped" in \
+        (home / "logs" / "supervisor.log").read_text()
+    for pid in children:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)

@@ -46,9 +46,16 @@ def run_up(config_path: Path | None, home: StationHome) -> dict[str, Any]:
 
 
 def run_down(home: StationHome) -> dict[str, Any]:
+    """Ask the supervisor to stop the station; one that does not answer (its socket lost, the
+    process stopped) is sent SIGTERM instead, and so is one still running after 120 s."""
     pid = int(pid_file(home).read_text().split()[0]) if pid_file(home).exists() else None
     with _supervisor(home) as client:
-        client.call("down")
+        try:
+            client.call("down")
+        except PeerTimeoutError:
+            if pid is None:
+                raise
+            os.kill(pid, signal.SIGTERM)
     deadline = time.monotonic() + 120.0
     while pid_file(home).exists() and time.monotonic() < deadline:
         time.sleep(0.1)

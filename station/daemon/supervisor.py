@@ -25,6 +25,7 @@ from typing import Any
 
 import zmq
 
+from processing.errors import StationError
 from station.daemon.dispatcher import Dispatcher
 from station.daemon.laser_cut import cut_laser
 from station.daemon.launcher import (
@@ -68,6 +69,7 @@ class Supervisor:
         self.config = config
         self.config_path = config_path
         self.stopping = False
+        self.fault: str | None = None  # why the station stopped on its own
         self.commands: dict[str, tuple[str, ...]] = {}
         if config.sim is not None:
             self.commands["sim-rig"] = SIM_RIG
@@ -139,6 +141,16 @@ class Supervisor:
         if current is None or heard is None or now - heard > LASER_STALLED_AFTER_S:
             return "unknown"
         return str(current.detail.get("laser", "unknown"))
+
+    def _check_socket(self) -> None:
+        """A control socket whose file was removed (HOME/run cleaned by hand) leaves the
+        station unreachable: stop it cleanly, saying why, for systemd or the operator to
+        start it again."""
+        control = self.home.run / f"{NAME}.control"
+        if not control.exists():
+            self.fault = f"{control} was removed; the station stopped, start it again"
+            log.error("%s", self.fault)
+            self.stopping = True
 
     def down(self) -> dict[str, Any]:
         self.stopping = True
@@ -230,6 +242,7 @@ class Supervisor:
                         self._supervise()
                         if time.monotonic() > next_expiry:
                             self.dispatcher.queue.expire_leases()
+                            self._check_socket()
                             next_expiry = time.monotonic() + 1.0
                 finally:
                     self.publisher.state = "stopped"
@@ -243,3 +256,5 @@ class Supervisor:
             self.monitor.close()
             self.dispatcher.queue.close()
             pid_file(self.home).unlink(missing_ok=True)
+        if self.fault is not None:
+            raise StationError(self.fault)
