@@ -27,6 +27,7 @@ from station.sweep.scan import scan_to_bundle
 
 log = logging.getLogger(__name__)
 NAME = "orchestrator"
+LOOP_STALL_S = 2.0  # a main loop that has not turned for this long sends no heartbeats
 ANSWERS_KEPT = 100  # scan requests remembered, so that one sent again starts no second scan
 
 
@@ -57,6 +58,7 @@ class Orchestrator:
         self.current: str | None = None
         self.answered: OrderedDict[str, dict[str, Any]] = OrderedDict()  # request id: answer
         self._thread: threading.Thread | None = None
+        self._last_turn = time.monotonic()  # of the main loop, whose turns the heartbeats follow
         context = zmq.Context.instance()
         self.publisher = StatusPublisher(context, home.endpoint(NAME, "status"), NAME)
         self.server = ControlServer(context, home.endpoint(NAME, "control"), NAME,
@@ -116,8 +118,11 @@ class Orchestrator:
 
     def run(self) -> None:
         try:
-            with running(self.publisher, self.stopping.set) as watchdog:
+            with running(self.publisher, self.stopping.set,
+                         alive=lambda: time.monotonic() - self._last_turn < LOOP_STALL_S
+                         ) as watchdog:
                 while not self.stopping.is_set():
+                    self._last_turn = time.monotonic()
                     watchdog.ping()
                     self.publisher.detail = {"scanning": self.current}
                     self.server.serve_one(0.1)
