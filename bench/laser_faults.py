@@ -29,7 +29,7 @@ process was resumed; the scan's end state and reason follow. The station recover
 before each next row."""
 
 STOPPED_FOR_S = 4.0  # longer than the lease and the stall limits of the laser's processes
-CONFIG = simulated_rig_toml("checker-curl", stripes=300, time_scale=2.0, still_latency_s=0.2,
+CONFIG = simulated_rig_toml("checker-folds", stripes=300, time_scale=2.0, still_latency_s=0.2,
                             top_level="workers = 1\njob_lease_s = 15.0")
 FAULTS = [("driver-pantilt", signal.SIGSTOP), ("driver-pantilt", signal.SIGKILL),
           ("orchestrator", signal.SIGSTOP), ("orchestrator", signal.SIGKILL),

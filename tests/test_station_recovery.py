@@ -16,12 +16,13 @@ from station.runtime.config import simulated_rig_toml
 
 pytestmark = pytest.mark.system
 
-# The killed station's job goes to the next attempt once its lease runs out: short, so that
+# A scene whose restoration is not in question here (this is about recovery). The killed
+# station's job goes to the next attempt once its lease runs out: short, so that
 # the test does not wait long, but far longer than a renewal takes on a busy machine.
-CONFIG = simulated_rig_toml("checker-curl", stripes=120, time_scale=2.0, still_latency_s=0.2,
+CONFIG = simulated_rig_toml("checker-folds", stripes=120, time_scale=2.0, still_latency_s=0.2,
                             top_level="workers = 1\njob_lease_s = 15.0")
 
-LONG_SWEEP = simulated_rig_toml("checker-curl", stripes=600, still_latency_s=0.2)
+LONG_SWEEP = simulated_rig_toml("checker-folds", stripes=600, still_latency_s=0.2)
 
 
 def pids(stations, home: Path) -> dict[str, int]:

@@ -1,13 +1,15 @@
 """The laser's lease, kept by the sweep (drivers.pantilt_service grants and checks it).
 
-While the laser is on, a thread of its own renews the lease every third of LEASE_S on a
-connection of its own, so a renewal is never held up behind a slow request of the sweep (a
-position query waiting on the serial line). It renews only while the sweep makes progress
-(``progress`` within the last STUCK_S, longer than any request of the sweep may wait with its
-retries): a sweep thread that hangs lets the lease run out, and a whole orchestrator that is
-stopped or killed sends nothing, so the laser is off LEASE_S later. Each renewal carries the time
-it was sent, so the driver can tell one sent in time from one sent after a stop. A renewal
-the driver refuses (the lease ran out) is kept as ``error`` for the sweep to end on.
+While the laser is on, a thread of its own renews the lease six times a lease (every 0.25 s,
+so that a busy machine that delays a few renewals does not lose it), on a connection of its
+own, each renewal waiting at most a third of a lease for its answer: a renewal is never held
+up behind a slow request of the sweep (a position query waiting on the serial line). It
+renews only while the sweep makes progress (``progress`` within the last STUCK_S, longer than
+any request of the sweep may wait with its retries): a sweep thread that hangs lets the lease
+run out, and a whole orchestrator that is stopped or killed sends nothing, so the laser is
+off LEASE_S later. Each renewal carries the time it was sent, so the driver can tell one sent
+in time from one sent after a stop. A renewal the driver refuses (the lease ran out) is kept
+as ``error`` for the sweep to end on.
 """
 
 from __future__ import annotations
@@ -61,7 +63,7 @@ class LaserLease:
         self._progress = self.clock()
 
     def _keep(self, lease: int, stop: threading.Event) -> None:
-        while not stop.wait(self.lease_s / 3) and self.renew_once(lease, stop):
+        while not stop.wait(self.lease_s / 6) and self.renew_once(lease, stop):
             pass
 
     def renew_once(self, lease: int, stop: threading.Event) -> bool:
@@ -70,7 +72,7 @@ class LaserLease:
         if self.clock() - self._progress > STUCK_S:
             return True  # a stuck sweep does not keep the laser on
         try:
-            self.renewals.call("laser", timeout_s=self.lease_s, on=True,
+            self.renewals.call("laser", timeout_s=self.lease_s / 3, on=True,
                                lease_s=self.lease_s, lease=lease, sent_at=time.monotonic())
         except PeerTimeoutError:
             return True  # a slow driver: the next renewal says whether the lease still holds
