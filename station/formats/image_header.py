@@ -25,8 +25,9 @@ TIFF_STARTS = (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
 JPEG_FRAME_MARKERS = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}
 
 
-def image_size(data: bytes) -> tuple[int, int] | None:
-    """(width, height) from a PNG, JPEG or TIFF header, or None for another format."""
+def image_size(data: bytes, path: Path | None = None) -> tuple[int, int] | None:
+    """(width, height) from a PNG, JPEG or TIFF header, or None for another format; a TIFF's
+    tags are read from the file ``path`` if given (``data`` its first bytes), else ``data``."""
     if data.startswith(PNG_SIGNATURE):
         if len(data) < 24 or data[12:16] != b"IHDR":
             raise ValueError("PNG without an IHDR chunk first")
@@ -35,8 +36,8 @@ def image_size(data: bytes) -> tuple[int, int] | None:
     if data.startswith(JPEG_START):
         return _jpeg_size(data)
     if data.startswith(TIFF_STARTS):
-        with tifffile.TiffFile(io.BytesIO(data)) as tiff:
-            page = tiff.pages.first
+        with tifffile.TiffFile(path if path is not None else io.BytesIO(data)) as opened:
+            page = opened.pages.first
             return int(page.imagewidth), int(page.imagelength)
     return None
 
@@ -66,19 +67,19 @@ def _jpeg_size(data: bytes) -> tuple[int, int]:
 def check_image_size(source: bytes | Path, name: str | Path,
                      max_pixels: int = MAX_IMAGE_PIXELS) -> None:
     """InputError naming ``name`` if the image in ``source`` (its bytes, or a file, of which
-    only the start is read for PNG and JPEG) is larger than ``max_pixels`` or its header is
+    only the header is read) is larger than ``max_pixels`` or its header is
     unreadable; other formats pass, for their decoder to judge."""
-    if isinstance(source, Path):
+    path = source if isinstance(source, Path) else None
+    if path is not None:
         try:
-            with open(source, "rb") as f:
-                head = f.read(65536)
-                data = head + f.read() if head.startswith(TIFF_STARTS) else head
+            with open(path, "rb") as f:
+                data = f.read(65536)
         except OSError as exc:
             raise InputError(name, f"cannot be read ({exc.strerror or exc})") from None
     else:
         data = bytes(source)
     try:
-        size = image_size(data)
+        size = image_size(data, path)
     except (ValueError, struct.error, tifffile.TiffFileError) as exc:
         raise InputError(name, f"unreadable image header: {exc}") from None
     if size is not None and size[0] * size[1] > max_pixels:
