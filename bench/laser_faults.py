@@ -16,6 +16,7 @@ from pathlib import Path
 from sim.rig_state import RigStateReader
 from station.daemon.job_queue import JobQueue
 from station.daemon.launcher import run_station, start_station, wait_until
+from station.daemon.launcher import station_status as status
 from station.runtime.config import simulated_rig_toml
 from station.runtime.home import StationHome
 
@@ -47,12 +48,6 @@ class FaultOutcome:
 def laser_is_on(home: Path) -> bool:
     """The laser as the simulated unit has it now."""
     return RigStateReader(home / "run" / "sim" / "ptu.state").at(time.monotonic()).laser_on
-
-
-def status(home: Path) -> dict:
-    """`station status --json`, or {} when no station answers."""
-    result = run_station(home, "status", "--json", timeout=60)
-    return json.loads(result.stdout) if result.returncode == 0 else {}
 
 
 def all_running(home: Path) -> bool:

@@ -132,8 +132,9 @@ class Stations:
     @classmethod
     def status(cls, home: Path) -> dict:
         """`station status --json`, or {} when it fails (no station answering)."""
-        result = cls.run(home, "status", "--json", timeout=60)
-        return json.loads(result.stdout) if result.returncode == 0 else {}
+        from station.daemon.launcher import station_status
+
+        return station_status(home)
 
     @staticmethod
     def bags(home: Path) -> list[str]:

@@ -9,6 +9,7 @@ stages.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -40,6 +41,12 @@ def run_station(home: Path, *command: str, timeout: float = 300.0
     """Run one ``station --home HOME COMMAND...`` to completion, output captured."""
     return subprocess.run([sys.executable, "-m", "station.cli", "--home", str(home), *command],
                           capture_output=True, text=True, timeout=timeout)
+
+
+def station_status(home: Path) -> dict:
+    """`station status --json`, or {} when it fails (no station answering)."""
+    result = run_station(home, "status", "--json", timeout=60)
+    return json.loads(result.stdout) if result.returncode == 0 else {}
 
 
 def log_path(home: StationHome, name: str) -> Path:
