@@ -8,7 +8,9 @@ host's) time it sent the renewal, before the lease runs out. The lease is checke
 the monotonic clock before every command and whenever the loop is idle; once it has run out
 the laser is off and the lease is gone, so a renewal sent late (an orchestrator resumed after
 a stop) is refused rather than switching the laser on again. A renewal sent in time counts
-even if this loop reads it late (a slow serial exchange held it up). The
+even if this loop reads it late (a slow serial exchange held it up), and even if a command
+read before it, from another client, already found the lease run out and switched the laser
+off: the orchestrator proved it was alive in time, so that lease goes on. The
 laser also goes off when the process ends in any way; a driver that is itself stopped or
 killed is the supervisor's to cut (station.daemon.supervisor).
 """
@@ -36,6 +38,7 @@ class PanTiltDevice:
         self.lease_until = 0.0
         self.lease_id = 0  # of the lease the laser is on for; 0 when off
         self._leases_granted = 0
+        self.ran_out: tuple[int, float] | None = None  # the last lease to end by time: id, end
         self.target: tuple[int, int] | None = None  # positions
 
     def handlers(self) -> dict[str, Handler]:
@@ -73,42 +76,64 @@ class PanTiltDevice:
     def laser(self, on: bool, lease_s: float | None = None, lease: int | None = None,
               sent_at: float | None = None) -> dict[str, Any]:
         """Switch the laser; on lasts ``lease_s`` (s). Without ``lease`` a new lease is
-        granted; with the id of the current lease, sent (``sent_at``, monotonic s) before it
-        ran out, it is renewed; any other renewal is refused and the laser is off."""
+        granted; with the id of the current lease (or of the one that just ran out by time), sent
+        (``sent_at``, monotonic s) before it ran out, it is renewed; any other renewal is
+        refused and leaves the laser to the lease it is on for, if any."""
         if on:
             duration = self.default_lease_s if lease_s is None else float(lease_s)
             if not duration > 0:
                 raise ValueError("lease_s must be positive")
             if lease is not None:
                 sent = time.monotonic() if sent_at is None else float(sent_at)
-                if not (self.laser_on and int(lease) == self.lease_id
-                        and sent <= self.lease_until):
+                if not self._renewable(int(lease), sent):
                     self.expire_lease()
                     raise DeviceError(self.unit.path, f"the laser's lease {lease} has run "
                                                       "out; the laser is off")
+                if not self.laser_on:
+                    log.warning("laser lease %d renewed in time but read late: switching the "
+                                "laser on again", lease)
+                    self._on(int(lease))
                 self.lease_until = time.monotonic() + duration
             else:
                 self.expire_lease()
-                self.unit.laser(True)
                 self._leases_granted += 1
-                self.lease_id = self._leases_granted
-                self.laser_on = True
+                self._on(self._leases_granted)
                 self.lease_until = time.monotonic() + duration
         else:
             self._off()
         return {"laser": "on" if self.laser_on else "off", "lease": self.lease_id,
                 "time": time.monotonic()}
 
+    def _renewable(self, lease: int, sent_at: float) -> bool:
+        """Whether a renewal of ``lease`` sent at ``sent_at`` (monotonic s) came in time:
+        for the lease the laser is on for, or for the one that just ran out by time."""
+        if self.laser_on:
+            return lease == self.lease_id and sent_at <= self.lease_until
+        if self.ran_out is None:
+            return False
+        ran_out_lease, ran_out_at = self.ran_out
+        return lease == ran_out_lease and sent_at <= ran_out_at
+
+    def _on(self, lease: int) -> None:
+        self.unit.laser(True)
+        self.laser_on = True
+        self.lease_id = lease
+        self.ran_out = None
+
     def _off(self) -> None:
         self.laser_on = False
         self.lease_id = 0
+        self.ran_out = None
         self.unit.laser(False)
 
     def expire_lease(self) -> None:
-        """The laser off if its lease has run out (monotonic clock)."""
+        """The laser off if its lease has run out (monotonic clock); the lease is kept as
+        ``ran_out`` for a renewal that was sent in time but is still queued."""
         if self.laser_on and time.monotonic() > self.lease_until:
             log.warning("laser lease %d ran out: switching the laser off", self.lease_id)
+            ended = (self.lease_id, self.lease_until)
             self._off()
+            self.ran_out = ended
 
     def idle_timeout(self) -> float:
         return 0.05
@@ -126,4 +151,5 @@ class PanTiltDevice:
         """Laser off and port closed (PanTiltUnit.close switches the laser off first)."""
         self.laser_on = False
         self.lease_id = 0
+        self.ran_out = None
         self.unit.close()

@@ -83,6 +83,32 @@ def test_a_renewal_after_the_lease_ran_out_is_refused_and_the_laser_stays_off(de
     assert fresh["lease"] != lease and emulator.state().laser_on
 
 
+def test_a_renewal_sent_in_time_but_read_after_another_command_keeps_the_lease(device,
+                                                                              clock) -> None:
+    """A slow serial exchange held the loop up past the lease's end; the orchestrator's
+    position request is read first and ends the lease, then its renewal, sent in time, is
+    read: the orchestrator was alive in time, so the laser is on again for that lease. A
+    renewal sent after the end, or for an older lease, is still refused."""
+    device, emulator = device
+    handlers = device.handlers()
+    lease = handlers["laser"](on=True, lease_s=0.2)["lease"]
+    sent_in_time = clock() + 0.19
+    clock.advance(0.3)
+    handlers["position"]()
+    assert not emulator.state().laser_on
+    renewed = handlers["laser"](on=True, lease_s=0.2, lease=lease, sent_at=sent_in_time)
+    assert renewed["lease"] == lease and emulator.state().laser_on
+    clock.advance(0.3)
+    handlers["position"]()
+    with pytest.raises(DeviceError, match=f"lease {lease} has run out"):
+        handlers["laser"](on=True, lease_s=0.2, lease=lease, sent_at=clock() - 0.05)
+    assert not emulator.state().laser_on
+    fresh = handlers["laser"](on=True, lease_s=0.2)["lease"]
+    with pytest.raises(DeviceError, match=f"lease {lease} has run out"):
+        handlers["laser"](on=True, lease_s=0.2, lease=lease, sent_at=clock())
+    assert device.lease_id == fresh != lease  # the new lease holds the laser
+
+
 def test_every_command_checks_the_lease_first(device, clock) -> None:
     device, emulator = device
     handlers = device.handlers()

@@ -10,6 +10,7 @@ import socket
 import subprocess
 import sys
 import tarfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import bagit
@@ -190,8 +191,13 @@ def test_a_worker_on_another_machine_processes_a_scan_end_to_end(tmp_path: Path,
         stranger.close()
         monitor = StatusMonitor(zmq.Context.instance(),
                                 [StationHome(station_home).endpoint("supervisor", "status")])
-        result = run_station(station_home, "scan", "--title", "Remote", "--wait", "--json",
-                             timeout=300)
+        with ThreadPoolExecutor(max_workers=1) as pool:  # the events read while they come,
+            # so that the station's heartbeats never fill the subscription's queue
+            scanning = pool.submit(run_station, station_home, "scan", "--title", "Remote",
+                                   "--wait", "--json", timeout=300)
+            while not scanning.done():
+                monitor.poll(0.2)
+            result = scanning.result()
         monitor.poll(0.5)
         monitor.close()
         stages = [e.data["stage"] for e in monitor.events
