@@ -48,24 +48,38 @@ def test_any_error_of_a_job_is_its_failure_with_a_reason(error: BaseException, r
     assert any(r.exc_info for r in caplog.records) is unexpected
 
 
-def test_a_sweep_failure_is_recorded_even_if_the_queue_refuses_at_first(monkeypatch) -> None:
+def test_the_end_of_a_sweep_is_recorded_once_the_queue_can_be_written_again() -> None:
+    """A full disk refuses the queue's writes for a while: the failure is tried again, with
+    waits that double, until it is written; an orchestrator stopping meanwhile gives up (its
+    next start settles the scan)."""
+    import threading
+
     from station.daemon import orchestrator
 
     class FlakyQueue:
-        def __init__(self) -> None:
-            self.calls = 0
+        def __init__(self, refusals: int) -> None:
+            self.refusals = refusals
             self.failed: list[tuple[str, str]] = []
 
         def fail(self, scan_id: str, reason: str) -> None:
-            self.calls += 1
-            if self.calls < 3:
+            if self.refusals > 0:
+                self.refusals -= 1
                 raise OSError(28, "No space left on device")
             self.failed.append((scan_id, reason))
-    queue = FlakyQueue()
-    orchestrator.record_failure(queue, "scan-1", "sweep failed: x", wait_s=0.0)
-    assert queue.failed == [("scan-1", "sweep failed: x")] and queue.calls == 3
-    always = FlakyQueue()
-    always.calls = -10
-    with pytest.raises(OSError, match="No space"):
-        orchestrator.record_failure(always, "scan-2", "r", attempts=2, wait_s=0.0)
 
+    waits: list[float] = []
+
+    class Stopping(threading.Event):
+        def wait(self, timeout: float | None = None) -> bool:
+            waits.append(timeout)
+            return len(waits) > 20
+
+    queue = FlakyQueue(refusals=5)
+    assert orchestrator.until_recorded(lambda: queue.fail("scan-1", "sweep failed: x"),
+                                       "scan-1", Stopping(), wait_s=0.5, max_wait_s=4.0)
+    assert queue.failed == [("scan-1", "sweep failed: x")]
+    assert waits == [0.5, 1.0, 2.0, 4.0, 4.0]
+    never = FlakyQueue(refusals=10**6)
+    assert not orchestrator.until_recorded(lambda: never.fail("scan-2", "r"), "scan-2",
+                                           Stopping())
+    assert never.failed == [] and len(waits) == 21

@@ -3,9 +3,11 @@
 It answers ``scan`` requests (from `station scan`) at once with the new scan's id, records the
 scan in the job queue as ``scanning``, and runs the sweep in a thread while it goes on serving
 requests and heartbeats. A finished sweep's bundle goes to ``HOME/bundles/<scan_id>`` and the
-scan is queued for the workers; a failed sweep marks the scan failed with its reason. Scans
-left ``scanning`` by an orchestrator that died are marked failed when it starts again; on a
-stop, a sweep in progress is aborted (laser off) and its scan marked failed.
+scan is queued for the workers; a failed sweep marks the scan failed with its reason. While
+the queue cannot be written (a full disk), the sweep's end is tried again until it can, never
+dropped. Scans left ``scanning`` by an orchestrator that died are marked failed when it starts
+again, or queued if their bundle had been written; on a stop, a sweep in progress is aborted
+(laser off) and its scan marked failed.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import logging
 import threading
 import time
 from collections import OrderedDict
+from collections.abc import Callable
 from typing import Any
 
 import zmq
@@ -31,20 +34,24 @@ LOOP_STALL_S = 2.0  # a main loop that has not turned for this long sends no hea
 ANSWERS_KEPT = 100  # scan requests remembered, so that one sent again starts no second scan
 
 
-def record_failure(queue: JobQueue, scan_id: str, reason: str, attempts: int = 5,
-                   wait_s: float = 1.0) -> None:
-    """Mark the scan failed with ``reason``, trying again ``attempts`` times ``wait_s`` apart
-    while the queue cannot be written (a full disk, a locked database); then the error."""
-    for attempt in range(attempts):
+def until_recorded(write: Callable[[], None], what: str, stopping: threading.Event,
+                   wait_s: float = 0.5, max_wait_s: float = 5.0) -> bool:
+    """Run ``write`` (a job queue update) until it succeeds, waiting ``wait_s`` doubling up to
+    ``max_wait_s`` between tries while the queue cannot be written (a full disk, a read-only
+    or locked database), so that the sweep's end is never lost. False if the orchestrator
+    stops first: its next start then finds the scan left ``scanning`` (``Orchestrator``)."""
+    tries = 0
+    while True:
         try:
-            queue.fail(scan_id, reason)
-            return
+            write()
+            return True
         except Exception as exc:
-            if attempt == attempts - 1:
-                raise
-            log.warning("scan %s: cannot record its failure yet (%s); trying again", scan_id,
-                        exc)
-            time.sleep(wait_s)
+            if tries % 10 == 0:
+                log.warning("%s: the queue cannot be written yet (%s); trying again", what, exc)
+            tries += 1
+        if stopping.wait(wait_s):
+            return False
+        wait_s = min(2 * wait_s, max_wait_s)
 
 
 class Orchestrator:
@@ -66,7 +73,17 @@ class Orchestrator:
                                      "shutdown": self.shutdown})
         for scan in self.queue.scans():
             if scan.state == "scanning":
-                self.queue.fail(scan.scan_id, "the orchestrator stopped during the sweep")
+                self._settle_left_scanning(scan.scan_id)
+
+    def _settle_left_scanning(self, scan_id: str) -> None:
+        """A scan a stopped orchestrator left ``scanning``: queued if its sweep had finished
+        (its bundle exists: bundles are written whole or not at all), else failed."""
+        bundle = self.home.root / "bundles" / scan_id
+        if (bundle / "scan.json").is_file():
+            log.info("scan %s: its sweep had finished; queueing its bundle", scan_id)
+            self.queue.enqueue(scan_id, bundle)
+        else:
+            self.queue.fail(scan_id, "the orchestrator stopped during the sweep")
 
     def scan(self, title: str, operator: str | None = None, notes: str | None = None,
              request: str | None = None) -> dict[str, Any]:
@@ -98,14 +115,18 @@ class Orchestrator:
                                            scan_id=scan_id, title=title, output=bundle,
                                            abort=self.stopping, operator=operator, notes=notes,
                                            also_watched=(SUPERVISOR,))
-                    queue.enqueue(scan_id, bundle)
+                except Exception as exc:  # any sweep failure is the scan's reason
+                    reason = f"sweep failed: {exc}"
+                    log.error("scan %s: %s", scan_id, reason)
+                    until_recorded(lambda: queue.fail(scan_id, reason),
+                                   f"scan {scan_id}'s failure", self.stopping)
+                    return
+                if until_recorded(lambda: queue.enqueue(scan_id, bundle),
+                                  f"scan {scan_id}'s bundle {bundle}", self.stopping):
                     log.info("scan %s: queued; %s", scan_id, ", ".join(
                         f"{key} {value}" for key, value in swept.items() if key != "bundle"))
-                except Exception as exc:  # any sweep failure is the scan's reason
-                    log.error("scan %s failed: %s", scan_id, exc)
-                    record_failure(queue, scan_id, f"sweep failed: {exc}")
-        except Exception:  # the queue cannot be opened or written: the next start marks the
-            log.exception("scan %s: its end could not be recorded", scan_id)  # scan failed
+        except Exception:  # the queue cannot even be opened: the next start settles the scan
+            log.exception("scan %s: its end could not be recorded", scan_id)
         finally:
             self.current = None
 
