@@ -1,4 +1,9 @@
-"""Archival TIFF output: true resolution tags, provenance tags (and XMP), an sRGB profile."""
+"""Archival TIFF output: true resolution tags, provenance tags (and XMP), an sRGB profile.
+
+People's text (a title in the description, an operator as the artist) is any Unicode: the
+TIFF 6 ASCII tags carry it as UTF-8, as the Metadata Working Group's guidelines and exiftool
+write them and as readers decode them, and the XMP packet carries it too.
+"""
 
 from __future__ import annotations
 
@@ -45,7 +50,7 @@ def write_archival_tiff(
         raise ValueError(f"expected an RGB or RGBA image, got shape {image.shape}")
     extratags = []
     if provenance.artist:
-        extratags.append((ARTIST_TAG, "s", 0, provenance.artist, True))
+        extratags.append((ARTIST_TAG, "s", 0, provenance.artist.encode("utf-8"), True))
     if provenance.xmp:
         extratags.append((XMP_TAG, "B", len(provenance.xmp), provenance.xmp, True))
     options: dict[str, object] = {}
@@ -56,8 +61,8 @@ def write_archival_tiff(
         np.ascontiguousarray(image),
         photometric="rgb",
         extrasamples=("unassalpha",) if image.shape[2] == 4 else None,
-        description=provenance.description,
-        software=provenance.software,
+        description=provenance.description.encode("utf-8"),
+        software=provenance.software.encode("utf-8"),
         datetime=provenance.created.strftime("%Y:%m:%d %H:%M:%S"),
         iccprofile=srgb_icc_profile(),
         extratags=extratags,

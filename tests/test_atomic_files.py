@@ -27,7 +27,7 @@ def test_a_staged_folder_appears_whole_and_leaves_no_staging(tmp_path: Path) -> 
         assert not target.exists()  # nothing under the name until the body returns
     assert (target / "a.txt").read_text() == "a" and (target / "inner" / "b.txt").read_text() == "b"
     assert sorted(p.name for p in target.parent.iterdir()) == ["bundle"]
-    assert oct(target.stat().st_mode & 0o777) == oct(0o755)
+    assert oct(target.stat().st_mode & 0o777) == oct(0o750)  # the station's user and group
 
 
 def test_an_error_leaves_nothing_and_keeps_the_target_as_it_was(tmp_path: Path) -> None:

@@ -23,7 +23,7 @@ from station.runtime.sockets import (
     RequestClient,
     StatusMonitor,
     StatusPublisher,
-    is_local,
+    close_socket,
     open_socket,
     push_frame,
     receive,
@@ -114,14 +114,15 @@ def test_malformed_requests_get_an_error_and_the_server_carries_on(context, tmp_
         client.close()
 
 
-def test_endpoints_beyond_loopback_need_curve_keys(context) -> None:
-    assert is_local("ipc:///run/station/x") and is_local("tcp://127.0.0.1:5555")
-    assert is_local("tcp://localhost:1") and not is_local("tcp://0.0.0.0:5555")
-    assert not is_local("tcp://eth0:5555")
-    with pytest.raises(EndpointError, match=r"tcp://0\.0\.0\.0:5599: binding beyond the loopback"):
-        open_socket(context, zmq.REP, "tcp://0.0.0.0:5599", bind=True)
+def test_tcp_endpoints_need_curve_keys_even_on_the_loopback(context, tmp_path: Path) -> None:
+    """Any local user can reach a loopback tcp port: only CURVE keys close it."""
+    for endpoint in ("tcp://127.0.0.1:5599", "tcp://localhost:5599", "tcp://0.0.0.0:5599"):
+        with pytest.raises(EndpointError, match=f"{endpoint}: a tcp:// endpoint is open"):
+            open_socket(context, zmq.REP, endpoint, bind=True)
     with pytest.raises(EndpointError, match="not an ipc"):
-        is_local("udp://1.2.3.4:5")
+        open_socket(context, zmq.REP, "udp://1.2.3.4:5", bind=True)
+    close_socket(open_socket(context, zmq.REP, f"ipc://{tmp_path}/run/x", bind=True))
+    assert (tmp_path / "run").stat().st_mode & 0o777 == 0o700
 
 
 def test_curve_refuses_an_unauthenticated_peer(context, tmp_path: Path) -> None:
@@ -136,10 +137,12 @@ def test_curve_refuses_an_unauthenticated_peer(context, tmp_path: Path) -> None:
     server_keys = CurveKeys(keys / "server.key_secret", clients_dir=allowed)
     with serving(context, "tcp://127.0.0.1:*", curve=server_keys) as server:
         endpoint = server.socket.getsockopt_string(zmq.LAST_ENDPOINT)
+        server.handlers["whoami"] = lambda: {"key": server.peer}
         client = RequestClient(context, endpoint, "orchestrator", timeout_s=REPLY_S,
                                curve=CurveKeys(keys / "client.key_secret",
                                                server_public_file=keys / "server.key"))
         assert client.call("echo")[0].ok
+        assert client.call("whoami")[0].result == {"key": "client"}  # the key's file name
         client.close()
         stranger = RequestClient(context, endpoint, "intruder", timeout_s=0.3, retries=0,
                                  curve=CurveKeys(keys / "stranger.key_secret",

@@ -70,13 +70,16 @@ def write(path: Path, text: str) -> Path:
 
 
 @pytest.mark.system
-def test_remote_endpoints_need_keys_beyond_the_loopback(tmp_path: Path) -> None:
+def test_tcp_endpoints_need_keys_even_on_the_loopback(tmp_path: Path) -> None:
     rig = simulated_rig_toml("checker-curl", stripes=100)
     with pytest.raises(InputError, match=r"dispatcher\.curve_secret_file is required"):
         load_config(write(tmp_path / "a.toml", rig + '[dispatcher]\nbind = "tcp://0.0.0.0:5570"\n'))
-    with pytest.raises(InputError, match="required with the other CURVE key file"):
+    with pytest.raises(InputError, match=r"dispatcher\.curve_clients_dir is required"):
         load_config(write(tmp_path / "g.toml", rig + '[dispatcher]\nbind = "tcp://127.0.0.1:5570"'
                           '\ncurve_secret_file = "s.key_secret"\n'))
+    with pytest.raises(InputError, match="even on the loopback interface"):  # no open door
+        load_config(write(tmp_path / "h.toml", rig + '[dispatcher]\nbind = "tcp://127.0.0.1:5570"'
+                          '\n'))
     with pytest.raises(InputError, match="not a tcp:// endpoint"):
         load_config(write(tmp_path / "b.toml", rig + '[dispatcher]\nbind = "ipc:///tmp/x"\n'))
     with pytest.raises(InputError, match="workers: 0 leaves nothing"):

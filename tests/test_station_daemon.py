@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import stat
 from pathlib import Path
 
 import bagit
@@ -116,3 +117,21 @@ def test_a_bad_bundle_fails_with_its_reason_and_does_not_block_the_next(running,
     jobs = {j["scan_id"]: j for j in json.loads(run_station(home, "jobs", "--json").stdout)}
     assert jobs[broken]["state"] == "failed" and "scan.json" in jobs[broken]["reason"]
     assert broken not in module_stations.bags(home)
+
+
+def test_no_file_of_the_station_is_open_to_other_users(running, module_stations) -> None:
+    """The queue, logs, bundles, sockets and work folders hold the documents and the names
+    of people: readable by the station's user and group only. Delivered bags get the watch
+    folder's mode (0750 by default: files 0640)."""
+    home, _, _ = running
+    title = "Carte de l\u2019\u00cele \u2014 \u6771\u4eac"
+    result = scan(module_stations, home, title)
+    assert result["state"] == "delivered", result
+    assert bagit.Bag(result["bag"]).info["Title"] == title  # any Unicode, unchanged
+    open_to_others = [f"{path} {stat.S_IMODE(path.lstat().st_mode):04o}"
+                      for path in (home, *home.rglob("*"))
+                      if not path.is_symlink() and path.lstat().st_mode & 0o007]
+    assert open_to_others == []
+    bag = Path(result["bag"])
+    for path in (bag, *bag.rglob("*")):
+        assert stat.S_IMODE(path.stat().st_mode) == (0o750 if path.is_dir() else 0o640), path

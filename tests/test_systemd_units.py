@@ -56,6 +56,47 @@ def test_services_notify_restart_and_are_hardened(name: str) -> None:
         assert "PrivateDevices=yes" in lines  # only drivers reach devices
 
 
+@pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="needs systemd-analyze")
+@pytest.mark.parametrize("name", [n for n in INSTANCES if n.endswith(".service")])
+def test_every_service_is_exposed_at_most_2_0(tmp_path: Path, name: str) -> None:
+    """systemd-analyze's exposure score (0 safe to 10 exposed); systemd's own daemons score
+    1.5-2.8."""
+    installed_units(tmp_path)
+    result = subprocess.run(["systemd-analyze", "security", "--offline=true", "--no-pager",
+                             name], cwd=tmp_path, capture_output=True, text=True)
+    score = float(result.stdout.strip().splitlines()[-1].split("exposure level for")[1]
+                  .split(":")[1].split()[0])
+    assert score <= 2.0, result.stdout
+
+
+def test_services_install_into_the_target_which_names_no_worker_instances() -> None:
+    """`systemctl enable station-worker@{1..N}` chooses how many workers; the target wants
+    the queue, the orchestrator and the four drivers only."""
+    for unit in UNITS.glob("*.service"):
+        assert unit_lines(unit.name)[-2:] == ["[Install]", "WantedBy=station.target"], unit
+    assert not any("worker" in line for line in unit_lines("station.target")
+                   if line.startswith("Wants="))
+
+
+def test_the_example_configuration_delivers_where_the_units_may_write() -> None:
+    from station.runtime.config import load_config
+
+    example = load_config(UNITS.parent / "config" / "hardware.example.toml")
+    for unit in UNITS.glob("*.service"):
+        writable = next(line for line in unit_lines(unit.name)
+                        if line.startswith("ReadWritePaths=")).split("=", 1)[1].split()
+        assert str(example.watch) in writable, unit
+
+
+def test_the_udev_rules_give_the_driver_groups_their_devices() -> None:
+    rules = (UNITS / "99-station-devices.rules").read_text()
+    groups = next(line for line in unit_lines("station-driver@.service")
+                  if line.startswith("SupplementaryGroups=")).split("=", 1)[1].split()
+    for subsystem, group in (("video4linux", "video"), ("tty", "dialout"), ("usb", "plugdev")):
+        rule = next(line for line in rules.splitlines() if f'SUBSYSTEM=="{subsystem}"' in line)
+        assert f'GROUP="{group}"' in rule and group in groups and 'MODE="0660"' in rule
+
+
 @pytest.mark.parametrize("name", sorted(p.name for p in UNITS.glob("*.service")))
 def test_exec_start_is_a_station_command(name: str) -> None:
     exec_start = next(line for line in unit_lines(name) if line.startswith("ExecStart="))

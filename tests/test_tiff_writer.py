@@ -29,6 +29,23 @@ def test_tags_and_pixels_survive(tmp_path):
     assert tags["InterColorProfile"] == srgb_icc_profile()
 
 
+@pytest.mark.parametrize("text", ["Carte de l\u2019\u00cele d\u2019Ol\u00e9ron",
+                                  "\u6771\u4eac\u90fd\u306e\u5730\u56f3",
+                                  "\u062e\u0631\u064a\u0637\u0629 \u200f\u0645\u0635\u0631",
+                                  "Zo\u00eb Ba\u0301rtfai \U0001f5fa"])
+def test_any_unicode_title_and_artist_come_through_as_utf8(tmp_path, text):
+    """The ASCII tags hold UTF-8 (a French title once failed every scan here)."""
+    path = tmp_path / "out.tif"
+    write_archival_tiff(path, np.zeros((2, 2, 3), np.uint8), None,
+                        TiffProvenance(f"Title: {text}", "sw", datetime(2026, 1, 1), text))
+    with tifffile.TiffFile(path) as tif:
+        tags = tif.pages[0].tags
+        assert tags["ImageDescription"].value == f"Title: {text}"
+        assert tags["Artist"].value == text
+    raw = path.read_bytes()
+    assert text.encode("utf-8") + b"\0" in raw
+
+
 def test_fractional_dpi_is_kept(tmp_path):
     path = tmp_path / "out.tif"
     write_archival_tiff(path, np.zeros((2, 2, 3), np.uint8), 333.5,

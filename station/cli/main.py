@@ -19,6 +19,7 @@ from processing.errors import InputError, StationError
 from station.cli.parsers import build_parser
 from station.runtime.errors import log_unexpected_error
 from station.runtime.home import StationHome, default_home
+from station.runtime.privacy import make_private
 
 # Each command's module under station.cli, with ``run(args) -> int``.
 COMMAND_MODULES = {
@@ -40,6 +41,7 @@ def station_home(args: argparse.Namespace) -> StationHome:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    make_private()
     try:
         module = importlib.import_module(f"station.cli.{COMMAND_MODULES[args.command]}")
         return module.run(args)

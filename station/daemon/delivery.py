@@ -9,6 +9,7 @@ from station.daemon.job_queue import Job
 from station.formats.bag import deliver
 from station.runtime.config import StationConfig
 from station.runtime.home import StationHome
+from station.runtime.privacy import share_with_archivists
 
 
 def failure_reason(exc: BaseException) -> str:
@@ -24,7 +25,9 @@ def deliver_to_watch_folder(job: Job, restored: Path, home: StationHome,
     folder, full) is an OSError saying so."""
     watch = home.watch(config.watch)
     try:
-        return deliver(job.bag_fields(), Path(job.bundle), restored, watch)
+        bag = deliver(job.bag_fields(), Path(job.bundle), restored, watch)
+        share_with_archivists(bag, config.watch_mode, config.watch_group)
+        return bag
     except OSError as exc:
         raise OSError(exc.errno, f"cannot deliver to the watch folder {watch}: "
                                  f"{exc.strerror or exc}", exc.filename) from exc

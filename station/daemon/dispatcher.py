@@ -2,13 +2,21 @@
 queue (station.daemon.job_queue) through it, and workers on other machines also fetch bundles,
 report their stages and send restorations back for delivery here.
 
-It is served by the supervisor's control endpoint (``handlers``) and, when ``[dispatcher]`` is
-configured, by a tcp endpoint of its own with CURVE keys (``remote_server``), which offers the
-workers' operations only.
+It is served by the supervisor's control endpoint (``handlers``; an ipc socket only the
+station's user can reach) and, when ``[dispatcher]`` is configured, by a tcp endpoint of its
+own with CURVE keys (``remote_server``), which offers the remote workers' operations only.
+
+A remote worker is who its key says it is: every request on the tcp endpoint must name, as
+its worker, the name of the key it came with (``lab-1.key``: ``lab-1``), so a job is bound to
+the key that took it, and only that key can fetch its bundle, renew its lease, report its
+stages, deliver or fail it. Worker names are checked against WORKER_NAME and never become a
+path; every path built here comes from the queue's own ids and stays under HOME/work.
 """
 
 from __future__ import annotations
 
+import logging
+import re
 import shutil
 from pathlib import Path
 from typing import Any
@@ -17,9 +25,42 @@ import zmq
 
 from station.daemon.job_queue import Job, JobQueue, Scan
 from station.formats.folder_transfer import pack_folder, unpack_folder
+from station.formats.scan_bundle import check_scan_id
 from station.runtime.config import StationConfig
 from station.runtime.home import StationHome
-from station.runtime.sockets import ControlServer, CurveKeys, Handler, StatusPublisher
+from station.runtime.sockets import (
+    KEY_NAME,
+    ControlServer,
+    CurveKeys,
+    EndpointError,
+    Handler,
+    StatusPublisher,
+    client_key_names,
+)
+
+log = logging.getLogger(__name__)
+WORKER_NAME = KEY_NAME  # a worker's name: a key's name, or the station's own worker-N
+OWN_WORKER = re.compile(r"worker-[0-9]+")  # the names of the station's own workers
+
+
+def check_worker_name(worker: object) -> str:
+    """``worker`` if it is a WORKER_NAME, else a ValueError saying what a name may be."""
+    if not isinstance(worker, str) or not WORKER_NAME.fullmatch(worker):
+        raise ValueError(f"{worker!r} is not a worker name (letters, digits, '-' and '_', "
+                         "at most 64)")
+    return worker
+
+
+def key_holder(server: ControlServer, handler: Handler) -> Handler:
+    """``handler`` for requests whose ``worker`` is the name of the key they came with;
+    any other is refused (and logged), whatever it asks."""
+    def checked(worker: str, **args: Any) -> Any:
+        if worker != server.peer:
+            log.warning("refused a request from key %s naming worker %r", server.peer, worker)
+            raise PermissionError(f"worker {worker!r} is not the name of the key that sent "
+                                  f"the request ({server.peer})")
+        return handler(worker=worker, **args)
+    return checked
 
 
 class Dispatcher:
@@ -40,22 +81,29 @@ class Dispatcher:
                 "failed": self.failed}
 
     def remote_server(self, context: zmq.Context, source: str) -> ControlServer | None:
-        """The endpoint for workers on other machines, if configured: the workers' operations
-        and the transfers, CURVE-authenticated beyond the loopback interface."""
+        """The endpoint for workers on other machines, if configured: the workers'
+        operations (but ``done``: a remote restoration is delivered here) and the transfers,
+        each bound to the CURVE key of the request."""
         remote = self.config.dispatcher
         if remote is None:
             return None
-        curve = None if remote.curve_secret_file is None else CurveKeys(
-            remote.curve_secret_file, clients_dir=remote.curve_clients_dir)
-        return ControlServer(context, remote.bind, source, {
-            **self.handlers(), "fetch": self.fetch, "deliver": self.deliver,
-            "progress": self.progress}, curve=curve)
+        for name in client_key_names(remote.curve_clients_dir).values():
+            if OWN_WORKER.fullmatch(name):
+                raise EndpointError(f"{remote.curve_clients_dir / name}.key: named like one of "
+                                    "the station's own workers; rename the key file")
+        server = ControlServer(context, remote.bind, source, {}, curve=CurveKeys(
+            remote.curve_secret_file, clients_dir=remote.curve_clients_dir))
+        server.handlers = {op: key_holder(server, handler) for op, handler in {
+            "take": self.take, "renew": self.renew, "failed": self.failed,
+            "fetch": self.fetch, "deliver": self.deliver, "progress": self.progress}.items()}
+        return server
 
     def take(self, worker: str, session: str | None = None) -> dict[str, Any]:
         """The next job for ``worker``. A job already handed to this same worker process
         (``session``), whose reply it never received, is handed to it again rather than
         left to its lease; a job held under an earlier session (a worker that restarted)
         waits for its lease to expire, so it counts as a new attempt."""
+        check_worker_name(worker)
         if self.stopping:
             return {}
         held = self.sessions.get(session) if session else None
@@ -93,7 +141,7 @@ class Dispatcher:
         from station.daemon.delivery import deliver_to_watch_folder, failure_reason
 
         scan = self._held(scan_id, worker)
-        work = self.home.root / "work" / f"{scan_id}.{worker}"
+        work = self.home.root / "work" / f"{check_scan_id(scan.scan_id, 'the queue')}.delivery"
         shutil.rmtree(work, ignore_errors=True)
         try:
             restored = unpack_folder(payload, work, f"{worker}'s restoration of {scan_id}")
@@ -109,6 +157,13 @@ class Dispatcher:
         return {"renewed": self.queue.renew(scan_id, worker)}
 
     def done(self, scan_id: str, worker: str, bag: str) -> dict[str, Any]:
+        """A local worker delivered the scan it holds, as the bag ``bag`` in the watch
+        folder."""
+        self._held(scan_id, worker)
+        watch = self.home.watch(self.config.watch).resolve()
+        delivered = Path(bag).resolve()
+        if delivered.parent != watch or not delivered.is_dir():
+            raise ValueError(f"{bag}: not a bag in the watch folder {watch}")
         self.queue.delivered(scan_id, Path(bag))
         self._forget(scan_id)
         return {"state": "delivered"}

@@ -23,6 +23,7 @@ from typing import Any
 
 from processing.errors import InputError
 from station.runtime.closing import ClosedOnExit
+from station.runtime.privacy import private_folder
 
 STATES = ("scanning", "queued", "processing", "delivered", "failed", "cancelled")
 LEASE_S = 30.0
@@ -131,7 +132,7 @@ class JobQueue(ClosedOnExit):
         self.path = Path(path)
         self.lease_s = lease_s
         self.max_attempts = max_attempts
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        private_folder(self.path.parent)
         self._db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
         try:
             self._db.row_factory = sqlite3.Row

@@ -41,6 +41,7 @@ from station.runtime.config import StationConfig
 from station.runtime.home import SUPERVISOR, StationHome
 from station.runtime.lifecycle import running
 from station.runtime.messages import Heartbeat
+from station.runtime.privacy import wider_than_private
 from station.runtime.sockets import ControlServer, StatusMonitor, StatusPublisher
 
 log = logging.getLogger(__name__)
@@ -71,6 +72,8 @@ class Supervisor:
         self.stopping = False
         self.fault: str | None = None  # why the station stopped on its own
         self.commands: dict[str, tuple[str, ...]] = {}
+        for opening in wider_than_private(home.root):
+            log.warning("%s", opening)
         if config.sim is not None:
             self.commands["sim-rig"] = SIM_RIG
         self.commands.update(DRIVER_COMMANDS)

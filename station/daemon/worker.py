@@ -201,4 +201,8 @@ class Worker:
                 return
             except PeerTimeoutError:
                 log.warning("%s: no answer to %s; retrying", self.name, op)
+            except RemoteError as exc:  # e.g. the job's lease ran out and it was taken again
+                log.error("%s: the station refused %s for %s: %s", self.name, op,
+                          args.get("scan_id"), exc)
+                return
         log.error("%s: gave up reporting %s for %s", self.name, op, args.get("scan_id"))

@@ -23,13 +23,18 @@ def pack_folder(folder: Path) -> bytes:
 
 def unpack_folder(data: bytes | memoryview, target: Path, what: str) -> Path:
     """Extract tar bytes into the new folder ``target``; anything but plain files and folders
-    inside it (links, devices, absolute or parent paths) is refused, naming ``what``."""
+    inside it (links, devices, sparse files, absolute or parent paths) is refused, naming
+    ``what``, and so is an archive whose files would hold more bytes than it does itself
+    (only a sparse or forged member can: a bomb)."""
     target = Path(target)
     try:
         with tarfile.open(fileobj=io.BytesIO(bytes(data)), mode="r:") as tar:
-            odd = [m.name for m in tar.getmembers() if not (m.isfile() or m.isdir())]
+            members = tar.getmembers()
+            odd = [m.name for m in members if not (m.isfile() or m.isdir()) or m.issparse()]
             if odd:
                 raise InputError(what, f"{odd[0]}: not a plain file")
+            if sum(m.size for m in members) > len(data):
+                raise InputError(what, "its files would hold more bytes than the archive")
             target.mkdir(parents=True)
             tar.extractall(target, filter="data")
     except tarfile.TarError as exc:

@@ -9,6 +9,9 @@ error leaves nothing behind.
 One rule for a destination that exists already: it is refused with FileExistsError naming it,
 unless the caller asks for it to be replaced, in which case the old one is swapped out in the
 same way (renamed aside, the new one renamed in, the old one removed).
+
+Folders are made 0750 and files 0640 unless a caller names another mode: what the station
+writes is its user's and group's only (station.runtime.privacy).
 """
 
 from __future__ import annotations
@@ -89,7 +92,7 @@ class StagedFolder:
     commits when the body returns and discards on any error, leaving ``target`` as it was."""
 
     def __init__(self, target: Path, *, replace: bool = False,
-                 staging_parent: Path | None = None, mode: int = 0o755):
+                 staging_parent: Path | None = None, mode: int = 0o750):
         self.target = Path(target)
         self.replace = replace
         if os.path.lexists(self.target) and not replace:
@@ -125,7 +128,7 @@ class StagedFolder:
 
 
 @contextmanager
-def staged_file(target: Path, *, replace: bool = True, mode: int = 0o644) -> Iterator[Path]:
+def staged_file(target: Path, *, replace: bool = True, mode: int = 0o640) -> Iterator[Path]:
     """Yield a hidden path beside ``target`` to write; when the body returns, the file is
     fsynced and renamed to ``target``. Files are replaced by default (a configuration or a
     log written again); ``replace=False`` refuses an existing ``target``. Any error removes the
@@ -153,7 +156,7 @@ def staged_file(target: Path, *, replace: bool = True, mode: int = 0o644) -> Ite
 
 
 def write_file_atomically(target: Path, data: bytes | str, *, replace: bool = True,
-                          mode: int = 0o644) -> Path:
+                          mode: int = 0o640) -> Path:
     """Write ``data`` (text as UTF-8) to ``target`` through ``staged_file``; returns it."""
     with staged_file(target, replace=replace, mode=mode) as staged:
         staged.write_bytes(data.encode("utf-8") if isinstance(data, str) else data)

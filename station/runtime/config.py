@@ -111,22 +111,16 @@ class SimConfig(_Section):
 
 
 def _tcp_with_keys(endpoint: str, keys: dict[str, Path | None], key: str) -> None:
-    """A tcp:// endpoint with all of its CURVE key files or none; beyond the loopback interface,
-    all."""
-    from station.runtime.sockets import EndpointError, is_local
-
+    """A tcp:// endpoint with all of its CURVE key files: without them it would be open to
+    every local user, even on the loopback interface (workers on the station itself use its
+    ipc sockets, which only its user can reach)."""
     if not endpoint.startswith("tcp://"):
         raise ValueError(f"{key}: {endpoint!r} is not a tcp:// endpoint")
-    try:
-        local = is_local(endpoint)
-    except EndpointError as exc:
-        raise ValueError(f"{key}: {exc}") from None
     missing = [name for name, value in keys.items() if value is None]
-    if missing and len(missing) < len(keys):
-        raise ValueError(f"{missing[0]} is required with the other CURVE key file")
-    if missing and not local:
-        raise ValueError(f"{missing[0]} is required: {endpoint} is beyond the loopback "
-                         "interface, so it needs CURVE keys")
+    if missing:
+        raise ValueError(f"{missing[0]} is required: {endpoint} is a tcp:// endpoint, which "
+                         "any local user could reach without CURVE keys, even on the "
+                         "loopback interface")
 
 
 class DispatcherConfig(_Section):
@@ -173,6 +167,8 @@ class StationConfig(_Section):
     sim: SimConfig | None = None
     workers: int = Field(1, ge=0, le=16)  # 0 only with [dispatcher]: remote workers only
     watch: Path | None = None  # the archivists' watch folder; default HOME/watch
+    watch_group: str | None = None  # the archivists' group, given the delivered bags
+    watch_mode: int = Field(0o750, ge=0, le=0o7777)  # of the bags' folders (files: no x)
     job_lease_s: float = Field(30.0, gt=0)  # a worker silent this long loses its job
     dispatcher: DispatcherConfig | None = None
     remote: RemoteConfig | None = None
@@ -181,6 +177,10 @@ class StationConfig(_Section):
     def _complete(self) -> StationConfig:
         if self.remote is not None:
             return self  # a processing machine: no rig of its own
+        if self.watch_group is not None:
+            from station.runtime.privacy import group_id
+
+            group_id(self.watch_group)
         if self.workers == 0 and self.dispatcher is None:
             raise ValueError("workers: 0 leaves nothing to process scans without [dispatcher]")
         missing = [name for name in VIDEO_NAMES if name not in self.video]

@@ -15,6 +15,7 @@ from datetime import datetime
 from pathlib import Path
 
 from station.runtime.home import StationHome
+from station.runtime.privacy import private_folder
 
 
 def error_log(home: StationHome) -> Path:
@@ -29,7 +30,7 @@ def log_unexpected_error(home: StationHome, command: str, exc: BaseException) ->
              f"station {command} (pid {os.getpid()})\n"
              + "".join(traceback.format_exception(exc)))
     try:
-        log.parent.mkdir(parents=True, exist_ok=True)
+        private_folder(log.parent)
         with open(log, "a", encoding="utf-8", errors="backslashreplace") as f:
             f.write(entry)
     except OSError:

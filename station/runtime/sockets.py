@@ -1,9 +1,10 @@
 """ZeroMQ sockets of the station, with the safety rules of the messaging design.
 
-- Endpoints are ``ipc://`` paths under the station's runtime directory or ``tcp://`` on the
-  loopback interface. Binding to any other interface requires CURVE keys: the server
-  authenticates clients against a directory of their public keys (``zmq.auth``) and refuses
-  everyone else.
+- Endpoints are ``ipc://`` paths under the station's runtime directory (mode 0700: its user
+  only). A ``tcp://`` endpoint is open to every local user even on the loopback interface, so
+  binding one requires CURVE keys: the server authenticates clients against a directory of
+  their public keys (``zmq.auth``), refuses everyone else, and tells its handlers the name of
+  the key each request came with (``ControlServer.peer``: the key file's name).
 - Control is request/reply with a timeout and retries: the client's REQ socket is relaxed and
   correlated, so a lost reply never leaves it stuck, and a driver that does not answer raises
   ``PeerTimeoutError`` naming the endpoint.
@@ -15,9 +16,9 @@
 
 from __future__ import annotations
 
-import ipaddress
 import logging
 import os
+import re
 import threading
 import time
 from collections.abc import Callable
@@ -29,6 +30,7 @@ from urllib.parse import urlparse
 import zmq
 import zmq.auth
 from zmq.auth.thread import ThreadAuthenticator
+from zmq.utils import z85
 
 from processing.errors import StationError
 from station.runtime.closing import ClosedOnExit
@@ -74,19 +76,38 @@ class CurveKeys:
     clients_dir: Path | None = None
 
 
-def is_local(endpoint: str) -> bool:
-    """True for ipc:// and inproc:// endpoints and tcp:// on a loopback address."""
-    parsed = urlparse(endpoint)
-    if parsed.scheme in ("ipc", "inproc"):
-        return True
-    if parsed.scheme != "tcp" or not parsed.hostname:
-        raise EndpointError(f"{endpoint}: not an ipc://, inproc:// or tcp:// endpoint")
-    if parsed.hostname == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(parsed.hostname).is_loopback
-    except ValueError:
-        return False  # an interface name or host name: not provably local
+KEY_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")  # of a client's public key file
+
+
+def client_key_names(folder: Path) -> dict[bytes, str]:
+    """The authorised clients' public keys (z85) in ``folder``, each named by its file
+    (``lab-1.key``: ``lab-1``); a name that is not KEY_NAME is an EndpointError naming the
+    file, as is a key in two files."""
+    names: dict[bytes, str] = {}
+    for path in sorted(Path(folder).glob("*.key")):
+        if not KEY_NAME.fullmatch(path.stem):
+            raise EndpointError(f"{path}: a client key's name must be letters, digits, '-' "
+                                "and '_' (it names the worker)")
+        try:
+            public, _ = zmq.auth.load_certificate(str(path))
+        except (OSError, ValueError) as exc:
+            raise EndpointError(f"{path}: not a public CURVE certificate ({exc})") from None
+        if public in names:
+            raise EndpointError(f"{path}: the same key as {names[public]}.key")
+        names[public] = path.stem
+    return names
+
+
+class KeyNamingAuthenticator(ThreadAuthenticator):
+    """ZAP for a CURVE server: lets in the keys of ``clients_dir`` only, and gives each
+    connection the name of its key file as its User-Id."""
+
+    def __init__(self, context: zmq.Context, clients_dir: Path):
+        super().__init__(context)
+        self.names = client_key_names(clients_dir)
+
+    def curve_user_id(self, client_public_key: bytes) -> str:
+        return self.names[z85.encode(client_public_key)]
 
 
 def _apply_curve(context: zmq.Context, socket: zmq.Socket, keys: CurveKeys, server: bool
@@ -103,7 +124,7 @@ def _apply_curve(context: zmq.Context, socket: zmq.Socket, keys: CurveKeys, serv
         return None
     if keys.clients_dir is None:
         raise EndpointError("CURVE server needs the directory of authorised client keys")
-    authenticator = ThreadAuthenticator(context)
+    authenticator = KeyNamingAuthenticator(context, keys.clients_dir)
     authenticator.start()
     authenticator.configure_curve(domain="*", location=str(keys.clients_dir))
     socket.curve_server = True
@@ -112,11 +133,15 @@ def _apply_curve(context: zmq.Context, socket: zmq.Socket, keys: CurveKeys, serv
 
 def open_socket(context: zmq.Context, kind: int, endpoint: str, *, bind: bool,
                 curve: CurveKeys | None = None) -> zmq.Socket:
-    """A socket bound or connected to ``endpoint``; a non-local bind without ``curve`` keys
+    """A socket bound or connected to ``endpoint``; a tcp:// bind without ``curve`` keys
     raises EndpointError. ipc:// directories are created (mode 0700)."""
-    if bind and not is_local(endpoint) and curve is None:
-        raise EndpointError(f"{endpoint}: binding beyond the loopback interface needs CURVE "
-                            "keys (curve_secret_file and curve_clients_dir)")
+    scheme = urlparse(endpoint).scheme
+    if scheme not in ("ipc", "inproc", "tcp"):
+        raise EndpointError(f"{endpoint}: not an ipc://, inproc:// or tcp:// endpoint")
+    if bind and scheme == "tcp" and curve is None:
+        raise EndpointError(f"{endpoint}: a tcp:// endpoint is open to every local user, even "
+                            "on the loopback interface, so binding one needs CURVE keys "
+                            "(curve_secret_file and curve_clients_dir)")
     socket = context.socket(kind)
     socket.linger = LINGER_MS
     try:
@@ -151,11 +176,22 @@ def close_socket(socket: zmq.Socket) -> None:
 def receive(socket: zmq.Socket, flags: int = 0) -> tuple[Any, memoryview | None] | None:
     """The next message of ``socket`` (ready to read), or None if it was malformed (logged).
     With ``flags=zmq.NOBLOCK``, zmq.Again when there is none after all."""
-    parts = socket.recv_multipart(flags=flags, copy=False)
+    return _decoded(socket.recv_multipart(flags=flags, copy=False))
+
+
+def _decoded(parts: list[zmq.Frame]) -> tuple[Any, memoryview | None] | None:
     try:
         return decode(parts)
     except MessageError as exc:
         log.warning("dropped a malformed message: %s", exc)
+        return None
+
+
+def _key_name(frame: zmq.Frame) -> str | None:
+    """The name of the CURVE key a message came with (its ZAP User-Id), or None."""
+    try:
+        return frame.get("User-Id") or None
+    except zmq.ZMQError:
         return None
 
 
@@ -214,6 +250,7 @@ class ControlServer:
                  handlers: dict[str, Handler], curve: CurveKeys | None = None):
         self.source = source
         self.handlers = handlers
+        self.peer: str | None = None  # the key name of the request being handled (CURVE)
         self._sequence = Sequencer()
         self.socket = open_socket(context, zmq.REP, endpoint, bind=True, curve=curve)
 
@@ -222,9 +259,11 @@ class ControlServer:
         if not self.socket.poll(int(timeout_s * 1000)):
             return False
         try:
-            received = receive(self.socket, zmq.NOBLOCK)
+            parts = self.socket.recv_multipart(flags=zmq.NOBLOCK, copy=False)
         except zmq.Again:  # what the poll saw was dropped by the socket: no REQ envelope
             return False
+        self.peer = _key_name(parts[0])
+        received = _decoded(parts)
         if received is None or not isinstance(received[0], Request):
             self._reply(0, ok=False, error="malformed or unexpected message")
             return True

@@ -1,0 +1,75 @@
+"""Who may read a station's files: its own user, and its group where configured.
+
+Every station process runs with the umask PRIVATE_UMASK, so what it creates (the queue, the
+logs, the bundles, the work folders) is never readable by other local users: they hold the
+documents' images and the titles, operators and notes of the scans. The archivists' watch
+folder is the exception the configuration names (``watch_group``, ``watch_mode``), applied to
+every bag as it is delivered (``share_with_archivists``). ``wider_than_private`` finds what an
+older station or a person left open to everyone, for a warning at start.
+"""
+
+from __future__ import annotations
+
+import grp
+import os
+import stat
+from pathlib import Path
+
+PRIVATE_UMASK = 0o027  # no write for the group, nothing for others
+PRIVATE_NAMES = ("queue.sqlite", "logs", "bundles", "work", "run")  # under HOME
+
+
+def make_private() -> None:
+    """This process creates files readable by its user (and group) only."""
+    os.umask(PRIVATE_UMASK)
+
+
+def private_folder(path: Path) -> Path:
+    """Create ``path`` and its missing parents with mode 0750 whatever the umask of the
+    process creating it (a harness or an operator's shell may create HOME or its logs)."""
+    missing = [p for p in (path, *path.parents) if not p.exists()]
+    for folder in reversed(missing):
+        folder.mkdir(mode=0o750, exist_ok=True)
+        os.chmod(folder, 0o750)
+    return path
+
+
+def open_private_log(path: Path):
+    """``path`` opened for appending, created with mode 0640 whatever the umask."""
+    return open(path, "a", opener=lambda name, flags: os.open(name, flags, 0o640))
+
+
+def wider_than_private(home: Path) -> list[str]:
+    """One line for HOME and each of its PRIVATE_NAMES that other users may read, write or
+    enter, saying how to close it."""
+    found = []
+    for path in (home, *(home / name for name in PRIVATE_NAMES)):
+        try:
+            mode = stat.S_IMODE(path.stat().st_mode)
+        except FileNotFoundError:
+            continue
+        if mode & 0o007:
+            found.append(f"{path}: other users may read it (mode {mode:04o}); "
+                         f"chmod -R o-rwx {path}")
+    return found
+
+
+def group_id(name: str) -> int:
+    """The id of the group ``name``; a ValueError names it if there is none."""
+    try:
+        return grp.getgrnam(name).gr_gid
+    except KeyError:
+        raise ValueError(f"watch_group: no group {name!r} on this machine") from None
+
+
+def share_with_archivists(bag: Path, mode: int, group: str | None) -> None:
+    """Give the delivered ``bag`` the watch folder's ``mode`` (folders; files get it without
+    the execute and set-id bits) and, if named, its ``group``."""
+    gid = -1 if group is None else group_id(group)
+    file_mode = mode & 0o666
+    for path in (bag, *bag.rglob("*")):
+        if gid != -1:
+            os.chown(path, -1, gid, follow_symlinks=False)
+        if path.is_symlink():
+            continue
+        os.chmod(path, mode if path.is_dir() else file_mode)

@@ -1,0 +1,205 @@
+"""The station attacked through its dispatcher, as a malicious holder of an authorised worker
+key would: worker names that are paths, names of other keys, jobs it does not hold, `done`
+without a bag, bomb archives. Each is refused with its reason, and nothing is removed,
+overwritten, fetched or finished that the key was not given."""
+
+from __future__ import annotations
+
+import io
+import tarfile
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import zmq
+import zmq.auth
+
+from processing.errors import InputError
+from station.daemon.dispatcher import Dispatcher
+from station.daemon.job_queue import JobQueue
+from station.formats.folder_transfer import pack_folder, unpack_folder
+from station.runtime.config import DispatcherConfig, simulated_config
+from station.runtime.home import StationHome
+from station.runtime.sockets import (
+    CurveKeys,
+    EndpointError,
+    PeerTimeoutError,
+    RemoteError,
+    RequestClient,
+    StatusPublisher,
+    client_key_names,
+)
+
+REPLY_S = 10.0  # a bound for a failure: the dispatcher answers in milliseconds
+
+
+def make_keys(folder: Path, *workers: str) -> None:
+    (folder / "workers").mkdir(parents=True)
+    zmq.auth.create_certificates(folder, "station")
+    for name in (*workers, "stranger"):
+        public, _ = zmq.auth.create_certificates(folder, name)
+        if name != "stranger":
+            Path(public).rename(folder / "workers" / f"{name}.key")
+
+
+class Station:
+    """A dispatcher on a keyed loopback tcp endpoint answering from a thread, its home, its
+    queue with one queued scan, and clients for each key."""
+
+    def __init__(self, root: Path) -> None:
+        self.keys = root / "keys"
+        make_keys(self.keys, "lab-1", "lab-2")
+        self.home = StationHome(root / "home")
+        config = simulated_config().model_copy(update={"dispatcher": DispatcherConfig(
+            bind="tcp://127.0.0.1:*", curve_secret_file=self.keys / "station.key_secret",
+            curve_clients_dir=self.keys / "workers")})
+        self.publisher = StatusPublisher(zmq.Context.instance(),
+                                         self.home.endpoint("supervisor", "status"), "supervisor")
+        self.dispatcher = Dispatcher(self.home, config, self.publisher)  # for direct calls
+        self.queue = JobQueue(self.home.queue)
+        bundle = root / "home" / "bundles" / "b"
+        bundle.mkdir(parents=True)
+        (bundle / "scan.json").write_text('{"title": "Carte de l\u2019\u00cele"}')
+        self.scan_id = self.queue.new_scan("Carte de l\u2019\u00cele")
+        self.queue.enqueue(self.scan_id, bundle)
+        self.watch = self.home.watch(None)
+        (self.watch / "earlier-bag").mkdir(parents=True)
+        (self.watch / "earlier-bag" / "bagit.txt").write_text("kept")
+        self._stop, ready = threading.Event(), threading.Event()
+        self._thread = threading.Thread(target=self._serve, args=(config, ready), daemon=True)
+        self._thread.start()
+        assert ready.wait(30), "the dispatcher never started"
+
+    def _serve(self, config, ready: threading.Event) -> None:
+        """The remote endpoint, with a dispatcher of its own: the queue's connection
+        belongs to the thread that uses it."""
+        dispatcher = Dispatcher(self.home, config, self.publisher)
+        server = dispatcher.remote_server(zmq.Context.instance(), "supervisor")
+        self.endpoint = server.socket.getsockopt_string(zmq.LAST_ENDPOINT)
+        ready.set()
+        try:
+            while not self._stop.is_set():
+                server.serve_one(0.02)
+        finally:
+            server.close()
+            dispatcher.queue.close()
+
+    def client(self, key: str) -> RequestClient:
+        return RequestClient(zmq.Context.instance(), self.endpoint, key, timeout_s=REPLY_S,
+                             retries=0, curve=CurveKeys(self.keys / f"{key}.key_secret",
+                                                        server_public_file=self.keys /
+                                                        "station.key"))
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.queue.close()
+        self.dispatcher.queue.close()
+        self.publisher.close()
+
+
+@pytest.fixture
+def station(tmp_path: Path) -> Iterator[Station]:
+    station = Station(tmp_path)
+    yield station
+    station.close()
+
+
+def refused(client: RequestClient, op: str, match: str, **args: object) -> None:
+    with pytest.raises(RemoteError, match=match):
+        client.call(op, **args)
+
+
+def test_a_key_can_only_act_as_the_worker_it_names(station: Station) -> None:
+    lab1 = station.client("lab-1")
+    for name in ("x/../../watch/earlier-bag", "y/../../bundles", "lab-2", "worker-1"):
+        refused(lab1, "take", "not the name of the key that sent the request", worker=name)
+    assert station.queue.get(station.scan_id).state == "queued"
+    job = lab1.call("take", worker="lab-1")[0].result
+    assert job["scan_id"] == station.scan_id
+    lab2 = station.client("lab-2")
+    for op, args in (("fetch", {}), ("renew", {}), ("progress", {"stage": "mesh",
+                                                                   "fraction": 0.5}),
+                     ("failed", {"reason": "mine now"})):
+        refused(lab2, op, "not the name of the key", scan_id=station.scan_id, worker="lab-1",
+                **args)
+    refused(lab2, "fetch", "not being processed by lab-2", scan_id=station.scan_id,
+            worker="lab-2")
+    refused(lab2, "deliver", "not being processed by lab-2", scan_id=station.scan_id,
+            worker="lab-2", payload=pack_folder(station.watch))
+    refused(lab2, "done", "unknown operation", scan_id=station.scan_id, worker="lab-2",
+            bag="/dev/null")
+    assert lab2.call("failed", scan_id=station.scan_id, worker="lab-2",
+                     reason="x")[0].result == {"state": "processing"}  # not its job: no change
+    scan = station.queue.get(station.scan_id)
+    assert scan.state == "processing" and scan.worker == "lab-1"
+    assert (station.watch / "earlier-bag" / "bagit.txt").read_text() == "kept"
+    assert (station.home.root / "bundles" / "b" / "scan.json").exists()
+    payload = lab1.call("fetch", scan_id=station.scan_id, worker="lab-1")[1]
+    assert unpack_folder(payload, station.home.root / "got", "x").joinpath("scan.json").exists()
+    lab1.close()
+    lab2.close()
+
+
+def test_a_key_outside_the_folder_gets_no_answer(station: Station) -> None:
+    stranger = station.client("stranger")
+    with pytest.raises(PeerTimeoutError):
+        stranger.call("take", worker="stranger", timeout_s=0.5)
+    stranger.close()
+    assert station.queue.get(station.scan_id).state == "queued"
+
+
+def test_done_needs_the_job_and_a_bag_in_the_watch_folder(station: Station) -> None:
+    """`done` is the station's own workers' (ipc, its user only); even there it finishes only
+    the job the worker holds, with a bag that is in the watch folder."""
+    jobs = station.dispatcher
+    with pytest.raises(RuntimeError, match="not being processed by worker-1"):
+        jobs.done(station.scan_id, "worker-1", str(station.watch / "earlier-bag"))
+    jobs.take("worker-1")
+    for bag in ("/dev/null", str(station.watch), str(station.home.root / "bundles" / "b"),
+                str(station.watch / "no-such-bag")):
+        with pytest.raises(ValueError, match="not a bag in the watch folder"):
+            jobs.done(station.scan_id, "worker-1", bag)
+    assert station.queue.get(station.scan_id).state == "processing"
+    bag = station.watch / station.scan_id
+    bag.mkdir()
+    assert jobs.done(station.scan_id, "worker-1", str(bag)) == {"state": "delivered"}
+    assert station.queue.get(station.scan_id).bag == str(bag)
+    with pytest.raises(ValueError, match="not a worker name"):
+        jobs.take("../../x")
+
+
+def sparse_bomb() -> bytes:
+    """A tar whose one member claims 100 GB in a few bytes (a GNU sparse file)."""
+    buffer = io.BytesIO()
+    with tarfile.open(fileobj=buffer, mode="w", format=tarfile.GNU_FORMAT) as tar:
+        info = tarfile.TarInfo("restored.tif")
+        info.size = 10
+        tar.addfile(info, io.BytesIO(b"0123456789"))
+    data = bytearray(buffer.getvalue())
+    header = tarfile.TarInfo.frombuf(bytes(data[:512]), "utf-8", "surrogateescape")
+    forged = tarfile.TarInfo(header.name)
+    forged.size = 100 * 10**9  # the header says 100 GB: more than the archive holds
+    data[:512] = forged.tobuf(tarfile.GNU_FORMAT)
+    return bytes(data)
+
+
+def test_bomb_archives_are_refused_before_anything_is_written(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match="lab-1's restoration: its files would hold more"):
+        unpack_folder(sparse_bomb(), tmp_path / "out", "lab-1's restoration")
+    assert not (tmp_path / "out").exists()
+
+
+def test_key_files_with_names_that_are_not_names_are_refused(tmp_path: Path) -> None:
+    make_keys(tmp_path, "lab-1")
+    (tmp_path / "workers" / "lab-1.key").rename(tmp_path / "workers" / "..lab.key")
+    with pytest.raises(EndpointError, match=r"\.\.lab\.key: a client key's name"):
+        client_key_names(tmp_path / "workers")
+    (tmp_path / "workers" / "..lab.key").rename(tmp_path / "workers" / "worker-1.key")
+    station = simulated_config().model_copy(update={"dispatcher": DispatcherConfig(
+        bind="tcp://127.0.0.1:*", curve_secret_file=tmp_path / "station.key_secret",
+        curve_clients_dir=tmp_path / "workers")})
+    with pytest.raises(EndpointError, match="named like one of the station's own workers"):
+        Dispatcher(StationHome(tmp_path / "home"), station, None).remote_server(
+            zmq.Context.instance(), "supervisor")
