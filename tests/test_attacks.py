@@ -53,7 +53,7 @@ class Station:
         self.home = StationHome(root / "home")
         config = simulated_config().model_copy(update={"dispatcher": DispatcherConfig(
             bind="tcp://127.0.0.1:*", curve_secret_file=self.keys / "station.key_secret",
-            curve_clients_dir=self.keys / "workers")})
+            curve_clients_dir=self.keys / "workers", max_transfer_mb=1)})
         self.publisher = StatusPublisher(zmq.Context.instance(),
                                          self.home.endpoint("supervisor", "status"), "supervisor")
         self.dispatcher = Dispatcher(self.home, config, self.publisher)  # for direct calls
@@ -170,24 +170,42 @@ def test_done_needs_the_job_and_a_bag_in_the_watch_folder(station: Station) -> N
         jobs.take("../../x")
 
 
+def test_a_message_beyond_the_transfer_limit_is_dropped_with_its_sender(station: Station
+                                                                         ) -> None:
+    lab1 = station.client("lab-1")
+    lab1.call("take", worker="lab-1")
+    with pytest.raises(PeerTimeoutError):  # 2 MiB against a limit of 1: disconnected
+        lab1.call("deliver", scan_id=station.scan_id, worker="lab-1",
+                  payload=b"\0" * 2**21, timeout_s=2.0)
+    lab1.close()
+    assert station.queue.get(station.scan_id).state == "processing"
+    again = station.client("lab-1")  # the dispatcher carries on
+    assert again.call("renew", scan_id=station.scan_id, worker="lab-1")[0].result == {
+        "renewed": True}
+    again.close()
+
+
 def sparse_bomb() -> bytes:
-    """A tar whose one member claims 100 GB in a few bytes (a GNU sparse file)."""
+    """A tar whose one member claims 100 GB in ten bytes (a PAX sparse file, format 0.1)."""
     buffer = io.BytesIO()
-    with tarfile.open(fileobj=buffer, mode="w", format=tarfile.GNU_FORMAT) as tar:
+    with tarfile.open(fileobj=buffer, mode="w", format=tarfile.PAX_FORMAT) as tar:
         info = tarfile.TarInfo("restored.tif")
         info.size = 10
+        info.pax_headers = {"GNU.sparse.size": str(100 * 10**9), "GNU.sparse.map": "0,10",
+                            "GNU.sparse.numblocks": "1", "GNU.sparse.name": "restored.tif"}
         tar.addfile(info, io.BytesIO(b"0123456789"))
-    data = bytearray(buffer.getvalue())
-    header = tarfile.TarInfo.frombuf(bytes(data[:512]), "utf-8", "surrogateescape")
-    forged = tarfile.TarInfo(header.name)
-    forged.size = 100 * 10**9  # the header says 100 GB: more than the archive holds
-    data[:512] = forged.tobuf(tarfile.GNU_FORMAT)
-    return bytes(data)
+    return buffer.getvalue()
 
 
 def test_bomb_archives_are_refused_before_anything_is_written(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="lab-1's restoration: its files would hold more"):
-        unpack_folder(sparse_bomb(), tmp_path / "out", "lab-1's restoration")
+    bomb = sparse_bomb()
+    with tarfile.open(fileobj=io.BytesIO(bomb)) as tar:  # what extracting it would write
+        assert tar.getmembers()[0].size == 100 * 10**9 and len(bomb) < 10**5
+    with pytest.raises(InputError, match=r"lab-1's restoration: restored\.tif: not a plain"):
+        unpack_folder(bomb, tmp_path / "out", "lab-1's restoration")
+    truncated = pack_folder(Path(__file__).parent)[:-20000]  # a member claims more than is left
+    with pytest.raises(InputError, match="not a folder archive"):
+        unpack_folder(truncated, tmp_path / "out", "lab-1's restoration")
     assert not (tmp_path / "out").exists()
 
 

@@ -207,7 +207,9 @@ def test_a_worker_on_another_machine_processes_a_scan_end_to_end(tmp_path: Path,
                   if e.name == "progress" and e.data.get("worker") == "lab-1"]
         # On a busy machine the job may have been taken again: the last attempt's stages.
         stages = stages[len(stages) - 1 - stages[::-1].index("loading"):]
-        assert stages[0] == "loading" and "texture_map" in stages and stages[-1] == "delivering"
+        assert stages[0] == "loading" and "texture_map" in stages and stages[-1] == "delivering", (
+            [(e.source, e.data.get("stage"), e.data.get("worker")) for e in monitor.events
+             if e.name == "progress"], result.stderr, worker.poll())
         scan = json.loads(result.stdout.strip().splitlines()[-1])
         assert scan["state"] == "delivered", (scan, worker.poll(), result.stderr)
         bag = Path(scan["bag"])

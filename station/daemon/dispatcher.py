@@ -92,7 +92,8 @@ class Dispatcher:
                 raise EndpointError(f"{remote.curve_clients_dir / name}.key: named like one of "
                                     "the station's own workers; rename the key file")
         server = ControlServer(context, remote.bind, source, {}, curve=CurveKeys(
-            remote.curve_secret_file, clients_dir=remote.curve_clients_dir))
+            remote.curve_secret_file, clients_dir=remote.curve_clients_dir),
+            max_message_bytes=remote.max_transfer_mb * 2**20)
         server.handlers = {op: key_holder(server, handler) for op, handler in {
             "take": self.take, "renew": self.renew, "failed": self.failed,
             "fetch": self.fetch, "deliver": self.deliver, "progress": self.progress}.items()}

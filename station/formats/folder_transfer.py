@@ -23,9 +23,9 @@ def pack_folder(folder: Path) -> bytes:
 
 def unpack_folder(data: bytes | memoryview, target: Path, what: str) -> Path:
     """Extract tar bytes into the new folder ``target``; anything but plain files and folders
-    inside it (links, devices, sparse files, absolute or parent paths) is refused, naming
-    ``what``, and so is an archive whose files would hold more bytes than it does itself
-    (only a sparse or forged member can: a bomb)."""
+    inside it (links, devices, absolute or parent paths, and sparse files, which can claim any
+    size in a few bytes: a bomb) is refused, naming ``what``. Plain files hold no more than
+    the archive itself, and a member claiming more is a truncated archive, also refused."""
     target = Path(target)
     try:
         with tarfile.open(fileobj=io.BytesIO(bytes(data)), mode="r:") as tar:
@@ -33,8 +33,6 @@ def unpack_folder(data: bytes | memoryview, target: Path, what: str) -> Path:
             odd = [m.name for m in members if not (m.isfile() or m.isdir()) or m.issparse()]
             if odd:
                 raise InputError(what, f"{odd[0]}: not a plain file")
-            if sum(m.size for m in members) > len(data):
-                raise InputError(what, "its files would hold more bytes than the archive")
             target.mkdir(parents=True)
             tar.extractall(target, filter="data")
     except tarfile.TarError as exc:

@@ -130,6 +130,7 @@ class DispatcherConfig(_Section):
     bind: str  # e.g. tcp://0.0.0.0:5570
     curve_secret_file: Path | None = None  # the station's secret certificate
     curve_clients_dir: Path | None = None  # public certificates of the authorised workers
+    max_transfer_mb: int = Field(2048, gt=0)  # the largest restoration a worker may send back
 
     @model_validator(mode="after")
     def _keys(self) -> DispatcherConfig:

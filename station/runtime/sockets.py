@@ -132,9 +132,10 @@ def _apply_curve(context: zmq.Context, socket: zmq.Socket, keys: CurveKeys, serv
 
 
 def open_socket(context: zmq.Context, kind: int, endpoint: str, *, bind: bool,
-                curve: CurveKeys | None = None) -> zmq.Socket:
+                curve: CurveKeys | None = None, max_message_bytes: int = -1) -> zmq.Socket:
     """A socket bound or connected to ``endpoint``; a tcp:// bind without ``curve`` keys
-    raises EndpointError. ipc:// directories are created (mode 0700)."""
+    raises EndpointError. ipc:// directories are created (mode 0700). A peer that sends a
+    message part larger than ``max_message_bytes`` (-1: no limit) is disconnected."""
     scheme = urlparse(endpoint).scheme
     if scheme not in ("ipc", "inproc", "tcp"):
         raise EndpointError(f"{endpoint}: not an ipc://, inproc:// or tcp:// endpoint")
@@ -144,6 +145,7 @@ def open_socket(context: zmq.Context, kind: int, endpoint: str, *, bind: bool,
                             "(curve_secret_file and curve_clients_dir)")
     socket = context.socket(kind)
     socket.linger = LINGER_MS
+    socket.setsockopt(zmq.MAXMSGSIZE, max_message_bytes)
     try:
         if curve is not None:
             authenticator = _apply_curve(context, socket, curve, server=bind)
@@ -244,15 +246,18 @@ Handler = Callable[..., tuple[dict[str, Any], Any] | dict[str, Any]]
 class ControlServer:
     """Answers requests by calling ``handlers[op](**args)`` (with ``payload=`` the request's
     raw buffer, if it has one), which return a result dict or (result dict, payload).
-    Handler exceptions become error replies with their message."""
+    Handler exceptions become error replies with their message; a client that sends more than
+    ``max_message_bytes`` in one part is disconnected unanswered."""
 
     def __init__(self, context: zmq.Context, endpoint: str, source: str,
-                 handlers: dict[str, Handler], curve: CurveKeys | None = None):
+                 handlers: dict[str, Handler], curve: CurveKeys | None = None,
+                 max_message_bytes: int = -1):
         self.source = source
         self.handlers = handlers
         self.peer: str | None = None  # the key name of the request being handled (CURVE)
         self._sequence = Sequencer()
-        self.socket = open_socket(context, zmq.REP, endpoint, bind=True, curve=curve)
+        self.socket = open_socket(context, zmq.REP, endpoint, bind=True, curve=curve,
+                                  max_message_bytes=max_message_bytes)
 
     def serve_one(self, timeout_s: float) -> bool:
         """Handle at most one request arriving within ``timeout_s``; True if one was handled."""
