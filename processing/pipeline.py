@@ -106,6 +106,9 @@ def restore(
         with timer.stage("shading"):
             shaded = correct_shading(still, depth, options.shading_options)
         image = shaded.image
+        report["shading"] = {"applied": shaded.applied, "notes": shaded.notes}
+        if shaded.review:  # a correction refused by its own check: an archivist should look
+            report["review"] = list(shaded.review)
         intermediates["illumination_edges"] = shaded.illumination_edges
         intermediates["bleed_restored"] = shaded.bleed_restored
         if shaded.shading is not None:

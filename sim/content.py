@@ -310,3 +310,34 @@ class PhotoArt(TextureContent):
         inside_v = (ys >= self.margin) & (ys <= self.height - self.margin)
         image[~(inside_v[:, None] & inside_u[None, :])] = PAPER
         return image
+
+
+@dataclass(frozen=True)
+class CoverArt(TextureContent):
+    """A book cover, full bleed: yellow paper above ``split`` (a share of the height) with a
+    dark title band, and below it a large black-and-white photograph whose deep shadows and
+    burnt-in highlights fill whole regions (content a lighting model can take for shadow)."""
+
+    width: float = PAGE_WIDTH_MM
+    height: float = PAGE_HEIGHT_MM
+    seed: int = 11
+    px_per_mm: float = 8.0
+    split: float = 0.45
+
+    def _draw(self, rows, cols):
+        rng = np.random.default_rng(self.seed)
+        ppm = self.px_per_mm
+        image = np.empty((rows, cols, 3), np.float32)
+        image[:] = (0.95, 0.82, 0.30)
+        top = round(self.split * rows)
+        band = slice(int(0.15 * top), int(0.30 * top))
+        words = np.clip(_value_noise(rng, band.stop - band.start, cols, 3.0 * ppm), -1, 1)
+        image[band][words > 0.2] = (0.12, 0.10, 0.08)
+        luminance = np.zeros((rows - top, cols), np.float32)
+        for cell_mm in (80.0, 40.0, 20.0, 10.0, 5.0, 2.5):
+            luminance += (cell_mm / 80.0) ** 0.5 * _value_noise(rng, rows - top, cols,
+                                                                cell_mm * ppm)
+        luminance = 1.0 / (1.0 + np.exp(-2.2 * luminance / luminance.std()))  # deep and burnt
+        image[top:] = (0.03 + 0.95 * luminance)[..., None]
+        return image
+

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from sim.content import Checkerboard, Content, MapArt, PhotoArt
+from sim.content import Checkerboard, Content, CoverArt, MapArt, PhotoArt
 from sim.lighting import DirectionalLight, Lighting, PointLight
 from sim.scene import Scene
 from sim.sheets import BumpySheet, ConeSheet, CurlSheet, FoldedSheet, Sheet
@@ -70,6 +70,15 @@ _CATALOGUE: dict[str, tuple[str, Callable[[], tuple[Sheet, Content, Lighting]]]]
         "map art, gently rolled onto a wide cone, near point light (smooth shading)",
         lambda: (ConeSheet(apex=(120.0, -380.0), generator_deg=86.0, half_angle_deg=30.0),
                  MapArt(seed=4), LAMP)),
+    "cover-oblique-fold": (
+        "book cover: yellow paper over a large black-and-white photograph, an oblique fold "
+        "across both, directional light",
+        lambda: (FoldedSheet(folds=(150.0,), inclinations_deg=(0.0, 30.0), direction_deg=25.0),
+                 CoverArt(), KEY_LIGHT)),
+    "cover-curl-pointlight": (
+        "book cover: yellow paper over a large black-and-white photograph, right edge curled, "
+        "near point light",
+        lambda: (CurlSheet(radius=150.0, start=180.0), CoverArt(seed=12), LAMP)),
 }
 
 FIG8_SCENES = ("checker-curl", "checker-folds", "checker-oblique-fold", "checker-cone",

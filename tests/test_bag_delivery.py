@@ -47,6 +47,22 @@ def test_a_delivered_bag_validates_and_holds_the_scan(outputs, tmp_path: Path) -
     assert [p.name for p in watch.iterdir() if not p.name.startswith(".")] == [SCAN["scan_id"]]
 
 
+def test_a_restoration_that_wants_a_look_is_flagged_in_the_bag(outputs, tmp_path: Path) -> None:
+    """The report's ``review`` (a correction its own check refused) reaches bag-info.txt,
+    where archivists search for the scans to look at; a clean one has no flag."""
+    bundle, restored = outputs
+    (restored / "report.json").write_text(
+        '{"review": ["the lighting model was not applied: it would clip 3.1 % of the page '
+        'to white (the input: 0.2 %)"]}')
+    bag = bagit.Bag(str(deliver(SCAN, bundle, restored, tmp_path / "watch")))
+    assert bag.info["Review-Required"] == "yes"
+    assert bag.info["Review-Reason"].startswith("the lighting model was not applied: it would")
+    (restored / "report.json").write_text("{}")
+    clean = bagit.Bag(str(deliver({**SCAN, "scan_id": "other"}, bundle, restored,
+                                  tmp_path / "watch")))
+    assert "Review-Required" not in clean.info
+
+
 def test_a_scan_is_delivered_once(outputs, tmp_path: Path) -> None:
     bundle, restored = outputs
     watch = tmp_path / "watch"

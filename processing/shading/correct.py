@@ -32,7 +32,7 @@ chromaticity under white light. Pixels without surface keep their input values.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import cv2
@@ -54,6 +54,7 @@ from processing.shading.illumination_edges import (
 from processing.shading.lighting_model import LUMINANCE_FLOOR, smooth_shading
 from processing.shading.normals import surface_geometry
 from processing.shading.poisson import forward_gradient, reintegrate
+from processing.shading.self_check import check_correction
 
 MIN_SURFACE_PIXELS = 64
 # Half the span (image pixels) over which a step across a crease is measured: wider than the
@@ -91,6 +92,9 @@ class ShadingResult:
     illumination_edges: np.ndarray  # (H,W) bool, pixels whose gradient was zeroed
     bleed_restored: np.ndarray  # (H,W) bool, illumination pixels that kept their content gradient
     shading: np.ndarray | None  # (H,W) float32 smooth shading estimate (1 = brightest paper)
+    applied: str = "none"  # "lighting model and edges", "lighting model", "edges" or "none"
+    notes: list[str] = field(default_factory=list)  # what was left out, and why (no fault)
+    review: list[str] = field(default_factory=list)  # corrections refused by their self-check
 
 
 def _check_inputs(image: np.ndarray, depth: DepthImage) -> None:
@@ -152,12 +156,11 @@ def correct_shading(
     mask = np.asarray(depth.mask, bool) & np.isfinite(depth.xyz[..., 2])
     h, w = mask.shape
     nothing = np.zeros((h, w), bool)
-    unchanged = ShadingResult(image.copy(), nothing, nothing.copy(), None)
     if not (options.edges or options.smooth) or mask.sum() < MIN_SURFACE_PIXELS:
-        return unchanged
+        return ShadingResult(image.copy(), nothing, nothing.copy(), None)
     geometry = surface_geometry(depth.xyz, mask, options.normal_sigma_mm)
     if not np.isfinite(geometry.pitch_mm):
-        return unchanged
+        return ShadingResult(image.copy(), nothing, nothing.copy(), None)
 
     yuv = rgb_to_yuv(image)
     log_y = np.log(np.maximum(yuv[..., 0], LUMINANCE_FLOOR))
@@ -180,10 +183,10 @@ def correct_shading(
             options.canny_low * SOBEL_STEP_RESPONSE,
         )
 
-    log_shading = np.zeros((h, w), np.float32)
-    shading = None
+    review: list[str] = []
+    notes: list[str] = []
     if options.smooth:
-        log_shading = smooth_shading(
+        log_shading, explained = smooth_shading(
             image,
             edges & ~(candidates & ~bleed),
             geometry,
@@ -193,38 +196,68 @@ def correct_shading(
             crease_orientation,
             options.min_explained,
         )
+        if log_shading is None:  # an evenly lit page (or one whose content hides its
+            # shading): the edges alone would take content edges near creases for shading
+            notes.append(f"lighting model not used: it explains {100 * explained:.0f} % of the "
+                         f"luminance changes (at least {100 * options.min_explained:.0f} % "
+                         "needed: reflectance, not shading)")
+            return ShadingResult(image.copy(), nothing, nothing.copy(), None, "none", notes)
         log_shading[~mask] = 0.0
-        shading = np.exp(log_shading)
-        near = matching_modelled_step(
-            near,
-            log_y,
-            log_shading,
-            crease_orientation,
-            STEP_HALF_SPAN_PX,
-            options.step_tolerance,
-            options.min_step,
-        )
-        candidates = dilate(near, options.zero_radius_px) & mask
-        bleed &= candidates
-
+        matching = matching_modelled_step(
+            near, log_y, log_shading, crease_orientation, STEP_HALF_SPAN_PX,
+            options.step_tolerance, options.min_step)
+        modelled = dilate(matching, options.zero_radius_px) & mask
+        corrected = _corrected(image, yuv, log_y, mask, log_shading,
+                               modelled & ~bleed if options.edges else nothing,
+                               bleed & modelled if options.edges else nothing,
+                               crease_orientation, (pitch_mm / options.screening_mm) ** 2,
+                               options)
+        why = check_correction(image, corrected.image, corrected.gain, mask)
+        if why is None:
+            return ShadingResult(corrected.image, corrected.illumination, corrected.bleed,
+                                 np.exp(log_shading),
+                                 "lighting model and edges" if options.edges else "lighting model",
+                                 notes, review)
+        review.append(f"the lighting model was not applied: {why}")
     if options.edges:
-        illumination = candidates & ~bleed
-        screening = (pitch_mm / options.screening_mm) ** 2 if options.smooth else 0.0
-        corrected = log_y - log_shading
+        corrected = _corrected(image, yuv, log_y, mask, np.zeros((h, w), np.float32),
+                               candidates & ~bleed, bleed, crease_orientation, 0.0, options)
+        why = check_correction(image, corrected.image, corrected.gain, mask)
+        if why is None:
+            return ShadingResult(corrected.image, corrected.illumination, corrected.bleed, None,
+                                 "edges", notes, review)
+        review.append(f"the edge correction was not applied: {why}")
+    return ShadingResult(image.copy(), nothing, nothing.copy(), None, "none", notes, review)
+
+
+@dataclass(frozen=True)
+class _Corrected:
+    image: np.ndarray  # (H,W,3) in [0,1]
+    gain: np.ndarray  # (H,W) luminance gain applied
+    illumination: np.ndarray  # (H,W) bool: pixels whose gradient was zeroed
+    bleed: np.ndarray  # (H,W) bool: pixels that kept the along-crease gradient
+
+
+def _corrected(image: np.ndarray, yuv: np.ndarray, log_y: np.ndarray, mask: np.ndarray,
+               log_shading: np.ndarray, illumination: np.ndarray, bleed: np.ndarray,
+               crease_orientation: np.ndarray, screening: float,
+               options: ShadingOptions) -> _Corrected:
+    """The image with ``log_shading`` divided out and, with ``options.edges``, the gradient
+    zeroed at ``illumination`` (and kept along the crease at ``bleed``) and reintegrated
+    (Sec. 5.2), recombined with the chrominance (module docstring)."""
+    corrected = log_y - log_shading
+    if options.edges:
         log_gain = _reintegrated_log_luminance(
-            corrected, illumination, bleed, crease_orientation, screening
-        )
-        log_gain -= log_y
+            corrected, illumination, bleed, crease_orientation, screening) - log_y
     else:
-        illumination, bleed = nothing, nothing.copy()
         log_gain = -log_shading
     gain = np.exp(log_gain)
-
-    yuv[..., 0] *= gain
+    out = yuv.copy()
+    out[..., 0] *= gain
     if options.chroma == "scaled":
-        yuv[..., 1] *= gain
-        yuv[..., 2] *= gain
-    rgb = yuv_to_rgb(yuv)
+        out[..., 1] *= gain
+        out[..., 2] *= gain
+    rgb = yuv_to_rgb(out)
     np.clip(rgb, 0.0, 1.0, out=rgb)
     rgb[~mask] = image[~mask]
-    return ShadingResult(rgb, illumination, bleed, shading)
+    return _Corrected(rgb, gain, illumination, bleed)

@@ -180,15 +180,16 @@ def smooth_shading(
     illumination_pixels: np.ndarray,
     crease_orientation: np.ndarray,
     min_explained: float,
-) -> np.ndarray:
+) -> tuple[np.ndarray | None, float]:
     """The lighting model's log shading (H,W) fitted to ``image`` (H,W,3) on the working grid of
-    ``geometry``, zero where the model does not explain ``min_explained`` of the changes.
+    ``geometry`` and the share of the changes it explains; None for the shading when that share
+    is below ``min_explained`` (reflectance, not shading).
 
     ``content_edges`` (H,W): reflectance edges no pair may span; ``crease_distance``: working-grid
     distance to the crease ridges, within ``crease_exclusion_mm`` of which no pair may end. The
     log shading is shifted so that its ``WHITE_PERCENTILE`` is 0 and brought to the image grid
     with its steps on the ``illumination_pixels`` (across ``crease_orientation``, (H,W) rad)."""
-    h, w = content_edges.shape
+    w = content_edges.shape[1]
     size = geometry.valid.shape[::-1]
     valid = geometry.valid
     sigma_px = geometry.sigma_mm / geometry.pitch_mm
@@ -202,9 +203,9 @@ def smooth_shading(
         log_rgb, sharp, inner & ~near & ~blocked, blocked, min_explained
     )
     if not valid.any() or explained < min_explained:
-        return np.zeros((h, w), np.float32)
+        return None, float(explained)
     log_shading -= np.percentile(log_shading[valid], WHITE_PERCENTILE)
     log_shading = _fill_invalid_nearest(log_shading, valid)
     reach_px = (crease_exclusion_mm / geometry.pitch_mm + 2.0) * w / size[0]
     full = align_steps_to_edges(log_shading, illumination_pixels, crease_orientation, reach_px)
-    return full.astype(np.float32)
+    return full.astype(np.float32), float(explained)

@@ -15,6 +15,7 @@ software.
 
 from __future__ import annotations
 
+import json
 import platform
 import shutil
 from pathlib import Path
@@ -70,9 +71,10 @@ def before_after(before: Path, after: Path, target: Path, gap_px: int = 16) -> N
     cv2.imwrite(str(target), np.hstack([scaled[0], gap, scaled[1]]))
 
 
-def bag_info(scan: dict[str, object]) -> dict[str, str]:
+def bag_info(scan: dict[str, object], review: list[str] | None = None) -> dict[str, str]:
     """bag-info.txt fields of a scan, people's text as one line each
-    (processing.metadata_text)."""
+    (processing.metadata_text); ``review``: why the restoration wants a person's look (its
+    report's ``review``), as ``Review-Required`` and ``Review-Reason``."""
     info = {"External-Identifier": str(scan["scan_id"]),
             "Title": metadata_line(str(scan["title"])),
             "Source-Organization": "Document scanning station",
@@ -84,7 +86,18 @@ def bag_info(scan: dict[str, object]) -> dict[str, str]:
         info["Internal-Sender-Description"] = metadata_line(str(scan["notes"]))
     if scan.get("reprocessed_from"):
         info["Reprocessed-From"] = str(scan["reprocessed_from"])
+    if review:
+        info["Review-Required"] = "yes"
+        info["Review-Reason"] = metadata_line("; ".join(review))
     return info
+
+
+def report_review(restored: Path) -> list[str]:
+    """The ``review`` reasons of OUTDIR's report.json (none without a report)."""
+    report = restored / "report.json"
+    if not report.exists():
+        return []
+    return list(json.loads(report.read_text(encoding="utf-8")).get("review", []))
 
 
 def deliver(scan: dict[str, object], bundle: Path, restored: Path, watch: Path) -> Path:
@@ -111,6 +124,7 @@ def deliver(scan: dict[str, object], bundle: Path, restored: Path, watch: Path) 
             preview(intermediate, staging / "previews" / intermediate.name)
         if (restored / "intermediates" / "mesh.ply").exists():
             shutil.copy2(restored / "intermediates" / "mesh.ply", staging / "mesh.ply")
-        bag = bagit.make_bag(str(staging), bag_info(scan), checksums=["sha256"])
+        bag = bagit.make_bag(str(staging), bag_info(scan, report_review(restored)),
+                             checksums=["sha256"])
         bag.validate()
     return target

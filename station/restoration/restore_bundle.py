@@ -62,6 +62,8 @@ def _write_outputs(
     title = metadata_line(str(bundle.scan["title"]))
     description = (f"Restored 2D content of scan {bundle.scan['scan_id']} "
                    f"({title}): {options.describe()}.")
+    if result.report.get("review"):
+        description += " Review: " + "; ".join(result.report["review"]) + "."
     created = datetime.now().astimezone()
     operator = bundle.scan.get("operator")
     artist = metadata_line(operator) if isinstance(operator, str) else None

@@ -1,0 +1,57 @@
+"""A shading correction checks itself before it is used (processing.shading.self_check) and
+falls back to a weaker one, or none, saying why (never worse than the input)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_shading_scenes import directional, fold, make_scene, texture
+
+from processing.shading import ShadingOptions, correct_shading, self_check
+from processing.shading.self_check import check_correction, clipped_share, gain_range
+
+
+def page(value: float, shape=(40, 50)) -> np.ndarray:
+    return np.full((*shape, 3), value, np.float32)
+
+
+def test_clipping_is_counted_at_either_end_of_the_range() -> None:
+    image = page(0.5)
+    image[:4, :, 0] = 1.0  # 10 % of the page has a white channel
+    image[-2:, :, :] = 0.001  # 5 % black
+    mask = np.ones(image.shape[:2], bool)
+    assert clipped_share(image, mask, white=True) == pytest.approx(0.1)
+    assert clipped_share(image, mask, white=False) == pytest.approx(0.05)
+    mask[:4] = False  # only the page counts
+    assert clipped_share(image, mask, white=True) == 0.0
+
+
+def test_a_correction_that_burns_highlights_or_spans_too_much_gain_is_refused() -> None:
+    before, mask = page(0.8), np.ones((40, 50), bool)
+    after = before.copy()
+    after[:10] = 1.0  # a quarter of the page burnt to white
+    why = check_correction(before, after, np.ones((40, 50)), mask)
+    assert why == "it would clip 25.0 % of the page to white (the input: 0.0 %)"
+    gain = np.ones((40, 50))
+    gain[:20] = 10.0  # half the page brightened tenfold
+    assert gain_range(gain, mask) == pytest.approx(10.0)
+    why = check_correction(before, before, gain, mask)
+    assert why is not None and "1:10.0" in why
+    assert check_correction(before, before * 1.2, np.full((40, 50), 1.2), mask) is None
+
+
+def test_a_fold_under_directional_light_passes_its_own_check() -> None:
+    scene = make_scene(fold, texture, directional)
+    result = correct_shading(scene.image, scene.depth, ShadingOptions())
+    assert result.applied == "lighting model and edges" and result.review == []
+
+
+def test_refused_corrections_fall_back_to_the_edges_then_to_none(monkeypatch) -> None:
+    scene = make_scene(fold, texture, directional)
+    monkeypatch.setattr(self_check, "MAX_GAIN_RANGE", 1.0)  # any change of brightness fails
+    result = correct_shading(scene.image, scene.depth, ShadingOptions())
+    assert result.applied == "none"
+    np.testing.assert_array_equal(result.image, scene.image)
+    assert [reason.split(":")[0] for reason in result.review] == [
+        "the lighting model was not applied", "the edge correction was not applied"]
+    assert not result.illumination_edges.any() and result.shading is None
