@@ -18,6 +18,7 @@ from processing.depth_image import DepthImage, build_depth_image
 from processing.flatten import flatten_mesh
 from processing.mesh_parts import largest_part
 from processing.meshing import SurfaceMesh, mesh_from_depth_image
+from processing.native_sampling import native_ppi
 from processing.restore_defaults import DEFAULT_DPI, DEFAULT_MESH_SPACING_PX
 from processing.shading import ShadingOptions, correct_shading
 from processing.texture_map import MM_PER_INCH, warp_to_flat
@@ -141,5 +142,9 @@ def _flatten(
     with timer.stage("texture_map"):
         warped = warp_to_flat(image, mesh, flat.uv_mm, camera, options.dpi)
     report["output_size"] = [int(warped.rgba.shape[1]), int(warped.rgba.shape[0])]
+    native = native_ppi(mesh.pixels, flat.uv_mm, mesh.faces)
+    report["native_ppi"] = {key: round(value, 1) for key, value in native.items()}
+    report["output_ppi"] = float(warped.dpi)
+    report["interpolation_factor"] = round(float(warped.dpi) / native["median"], 2)
     pixels = (flat.uv_mm - warped.origin_mm) * warped.dpi / MM_PER_INCH
     return warped.rgba, warped.dpi, mesh, pixels

@@ -49,12 +49,16 @@ def test_a_delivered_bag_validates_and_holds_the_scan(outputs, tmp_path: Path) -
 
 def test_a_restoration_that_wants_a_look_is_flagged_in_the_bag(outputs, tmp_path: Path) -> None:
     """The report's ``review`` (a correction its own check refused) reaches bag-info.txt,
-    where archivists search for the scans to look at; a clean one has no flag."""
+    where archivists search for the scans to look at, and so does the resolution the page was
+    really captured at; a clean one has no flag."""
     bundle, restored = outputs
     (restored / "report.json").write_text(
         '{"review": ["the lighting model was not applied: it would clip 3.1 % of the page '
-        'to white (the input: 0.2 %)"]}')
+        'to white (the input: 0.2 %)"], "native_ppi": {"min": 201.5, "median": 220.0, '
+        '"max": 231.2}, "output_ppi": 400.0}')
     bag = bagit.Bag(str(deliver(SCAN, bundle, restored, tmp_path / "watch")))
+    assert bag.info["Native-PPI"] == "220 (from 201.5 to 231.2)"
+    assert bag.info["Output-PPI"] == "400"
     assert bag.info["Review-Required"] == "yes"
     assert bag.info["Review-Reason"].startswith("the lighting model was not applied: it would")
     (restored / "report.json").write_text("{}")

@@ -50,6 +50,16 @@ def test_flattened_checkerboard_is_accurate_true_to_scale_and_upright(checker_fo
     assert checker.mean_native_px < 0.25
     assert checker.accuracy.scale_error < 0.005
     assert checker.accuracy.orientation_error_deg < 0.5
+    # the native sampling, against the ground truth's own (the size of a still pixel on the
+    # page): a 768x512 still gives about 55 ppi, and the 400 ppi TIFF says it is interpolated
+    report = json.loads((out / "report.json").read_text())
+    assert report["native_ppi"]["median"] == pytest.approx(400.0 / checker.native_px, rel=0.1)
+    assert report["native_ppi"]["min"] <= report["native_ppi"]["median"] <= report[
+        "native_ppi"]["max"]
+    with tifffile.TiffFile(restored) as tif:
+        description = tif.pages[0].tags["ImageDescription"].value
+    assert f"Interpolated: written at 400 ppi from a native {report['native_ppi']['median']:g}" \
+        in description
 
 
 def test_shading_correction_gains_psnr_on_a_folded_map(map_folds, tmp_path):

@@ -71,10 +71,12 @@ def before_after(before: Path, after: Path, target: Path, gap_px: int = 16) -> N
     cv2.imwrite(str(target), np.hstack([scaled[0], gap, scaled[1]]))
 
 
-def bag_info(scan: dict[str, object], review: list[str] | None = None) -> dict[str, str]:
+def bag_info(scan: dict[str, object], report: dict[str, object] | None = None
+             ) -> dict[str, str]:
     """bag-info.txt fields of a scan, people's text as one line each
-    (processing.metadata_text); ``review``: why the restoration wants a person's look (its
-    report's ``review``), as ``Review-Required`` and ``Review-Reason``."""
+    (processing.metadata_text); from the restoration's ``report``, why it wants a person's
+    look (``review``: ``Review-Required``, ``Review-Reason``) and the native resolution it was
+    captured at (``Native-PPI``, ``Output-PPI``)."""
     info = {"External-Identifier": str(scan["scan_id"]),
             "Title": metadata_line(str(scan["title"])),
             "Source-Organization": "Document scanning station",
@@ -86,18 +88,21 @@ def bag_info(scan: dict[str, object], review: list[str] | None = None) -> dict[s
         info["Internal-Sender-Description"] = metadata_line(str(scan["notes"]))
     if scan.get("reprocessed_from"):
         info["Reprocessed-From"] = str(scan["reprocessed_from"])
-    if review:
+    report = report or {}
+    if report.get("review"):
         info["Review-Required"] = "yes"
-        info["Review-Reason"] = metadata_line("; ".join(review))
+        info["Review-Reason"] = metadata_line("; ".join(map(str, report["review"])))
+    native = report.get("native_ppi")
+    if isinstance(native, dict) and "median" in native:
+        info["Native-PPI"] = f"{native['median']:g} (from {native['min']:g} to {native['max']:g})"
+        info["Output-PPI"] = f"{report['output_ppi']:g}"
     return info
 
 
-def report_review(restored: Path) -> list[str]:
-    """The ``review`` reasons of OUTDIR's report.json (none without a report)."""
+def restoration_report(restored: Path) -> dict[str, object]:
+    """OUTDIR's report.json ({} without one)."""
     report = restored / "report.json"
-    if not report.exists():
-        return []
-    return list(json.loads(report.read_text(encoding="utf-8")).get("review", []))
+    return json.loads(report.read_text(encoding="utf-8")) if report.exists() else {}
 
 
 def deliver(scan: dict[str, object], bundle: Path, restored: Path, watch: Path) -> Path:
@@ -124,7 +129,7 @@ def deliver(scan: dict[str, object], bundle: Path, restored: Path, watch: Path) 
             preview(intermediate, staging / "previews" / intermediate.name)
         if (restored / "intermediates" / "mesh.ply").exists():
             shutil.copy2(restored / "intermediates" / "mesh.ply", staging / "mesh.ply")
-        bag = bagit.make_bag(str(staging), bag_info(scan, report_review(restored)),
+        bag = bagit.make_bag(str(staging), bag_info(scan, restoration_report(restored)),
                              checksums=["sha256"])
         bag.validate()
     return target

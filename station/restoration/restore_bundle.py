@@ -35,6 +35,7 @@ class ProcessOutput:
 
     restored: Path
     report: dict[str, object]
+INTERPOLATED_BEYOND = 1.1  # output ppi over native ppi said in the TIFF's description
 
 
 def still_as_float(bundle: ScanBundle) -> np.ndarray:
@@ -62,6 +63,11 @@ def _write_outputs(
     title = metadata_line(str(bundle.scan["title"]))
     description = (f"Restored 2D content of scan {bundle.scan['scan_id']} "
                    f"({title}): {options.describe()}.")
+    factor = result.report.get("interpolation_factor")
+    if factor is not None and factor > INTERPOLATED_BEYOND:
+        description += (f" Interpolated: written at {result.report['output_ppi']:g} ppi from "
+                        f"a native {result.report['native_ppi']['median']:g} ppi on the page "
+                        f"({factor:g}x).")
     if result.report.get("review"):
         description += " Review: " + "; ".join(result.report["review"]) + "."
     created = datetime.now().astimezone()
