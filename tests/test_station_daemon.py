@@ -56,6 +56,8 @@ def test_status_follows_the_contract(running, module_stations) -> None:
                                         "driver-still", "driver-left", "driver-right",
                                         "orchestrator", "worker-1"}
     assert report["laser"] == "off"
+    assert all(isinstance(p["pid"], int) and isinstance(p["state"], str)
+               and isinstance(p["heartbeat_age_s"], float) for p in report["processes"].values())
     assert set(report["queue"]) == {"queued", "running", "done", "failed"}
     devices = {name: p["detail"].get("device") for name, p in report["processes"].items()}
     assert devices["driver-left"] == "simulated left camera"

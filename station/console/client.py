@@ -71,8 +71,7 @@ def run_status(home: StationHome) -> dict[str, Any]:
 
 def print_status(status: dict[str, Any]) -> None:
     for name, process in status["processes"].items():
-        age = process["heartbeat_age_s"]
-        heard = "never heard" if age is None else f"heard {age:.1f} s ago"
+        heard = f"heard {process['heartbeat_age_s']:.1f} s ago"
         device = process.get("detail", {}).get("device")
         print(f"{name:<16} {process['state']:<11} pid {process['pid']:<8} {heard}"
               + (f"  {device}" if device else ""))

@@ -91,7 +91,8 @@ class Supervisor:
         self.remote_server = self.dispatcher.remote_server(context, NAME)
         self.monitor = StatusMonitor(context, [home.endpoint(n, "status")
                                                for n in self.commands if n != "sim-rig"])
-        self.listening_since = time.monotonic()  # since the main loop last turned late
+        self.started = time.monotonic()
+        self.listening_since = self.started  # since the main loop last turned late
         self.last_turn = time.monotonic()
 
     def _serve(self, timeout_s: float) -> None:
@@ -130,7 +131,8 @@ class Supervisor:
             state = self.states[name] if self.children else (
                 heartbeat.state if heartbeat and now - heard < 2.0 else "stopped")
             processes[name] = {"pid": pid, "state": state,
-                               "heartbeat_age_s": round(now - heard, 3) if heard else None,
+                               # never heard: silent since the station started
+                               "heartbeat_age_s": round(now - (heard or self.started), 3),
                                "detail": heartbeat.detail if heartbeat else {}}
         return {"processes": processes, "laser": self._laser_state(now),
                 "queue": self.dispatcher.queue.counts()}
