@@ -1,6 +1,6 @@
 """Paper Fig. 9: PSNR of shading correction against the unshaded control.
 
-Seven scenes (sharp folds and smooth near-light shading) are rendered at 3072x2048 and processed
+Nine scenes (sharp folds, smooth near-light shading, dark photographs) are rendered at 3072x2048 and processed
 with `--no-flatten`; PSNR (RGB, over the page's pixels) of the input and of the output against
 the unshaded control, raw and after one least-squares gain per channel. Each scene runs twice:
 the full correction and the paper's method alone (no smooth lighting model).
@@ -8,6 +8,7 @@ the full correction and the paper's method alone (no smooth lighting model).
 
 from __future__ import annotations
 
+import json
 import tempfile
 import time
 from pathlib import Path
@@ -16,19 +17,22 @@ from bench.scene_bundles import make_bundle, read_rgb
 from processing.pipeline import RestoreOptions
 from processing.shading import ShadingOptions
 from sim.evaluation import gain_fitted, psnr
-from sim.scenes import FIG9_SCENES, SHARP_FOLD_SCENES, SMOOTH_SHADING_SCENES
+from sim.scenes import COVER_SCENES, FIG9_SCENES, SHARP_FOLD_SCENES, SMOOTH_SHADING_SCENES
 from station.restoration.restore_bundle import restore_bundle
 
 TITLE = "Shading correction (paper Fig. 9): PSNR against the unshaded control, dB"
 DESCRIPTION = """\
-Seven scenes (three with sharp folds, two curved, two lit by a near lamp) are rendered at
+Nine scenes (three with sharp folds, two curved, two lit by a near lamp, and two book covers
+whose large black-and-white photograph a lighting model can take for shadow) are rendered at
 3072x2048 and restored with `station process --no-flatten`, shading correction alone in the
 still camera's pixel grid. The columns are the PSNR (dB, RGB, over the page's pixels) of the
 input and of the output against the unshaded control image that the simulator renders, raw and
 "gain-fit" (after one least-squares gain per channel, so that a global change of brightness
 does not count); "gain dB" is the gain-fitted improvement. Each scene runs twice: "full", the
 station's default, and "paper only" (`--no-smooth-shading`: the paper's edge zeroing, bleed
-correction and Poisson solve alone).
+correction and Poisson solve alone). "applied" is what the restoration used after checking
+itself (report.json's `shading.applied`): a correction that would make the page worse, or
+a lighting model that explains too little of the page, is not applied.
 
 Targets: on every sharp-fold scene at least the gains of the paper's own Fig. 9 cases (+3.0 and
 +5.2 dB), and +6 dB on the mean. "paper only" reproduces the paper's picture: a few dB on sharp
@@ -57,6 +61,7 @@ def run() -> list[dict[str, object]]:
                 seconds = time.perf_counter() - start
                 after = read_rgb(result.restored)
                 after_gain = psnr(gain_fitted(after, control, mask), control, mask)
+                report = json.loads((result.restored.parent / "report.json").read_text())
                 rows.append({
                     "scene": name,
                     "kind": _kind(name),
@@ -66,6 +71,7 @@ def run() -> list[dict[str, object]]:
                     "input gain-fit": before_gain,
                     "output gain-fit": after_gain,
                     "gain dB": after_gain - before_gain,
+                    "applied": report.get("shading", {}).get("applied", ""),
                     "process s": seconds,
                 })
     return rows + [_mean_row(rows, variant) for variant in VARIANTS]
@@ -74,6 +80,8 @@ def run() -> list[dict[str, object]]:
 def _kind(name: str) -> str:
     if name in SHARP_FOLD_SCENES:
         return "sharp folds"
+    if name in COVER_SCENES:
+        return "dark photo"
     return "near lamp" if name in SMOOTH_SHADING_SCENES else "curved"
 
 

@@ -4,7 +4,9 @@ FIG8_SCENES: five checkerboard scenes (curl, parallel folds, oblique fold, cone,
 directional + ambient light, for the geometric evaluation (96 inner corners).
 FIG9_SCENES: five shaded scenes with map or photo content under directional + ambient light
 (sharp fold shading dominates in the three SHARP_FOLD_SCENES) plus the two
-SMOOTH_SHADING_SCENES lit by a near point light, for the photometric evaluation.
+SMOOTH_SHADING_SCENES lit by a near point light, and the two COVER_SCENES (a book cover: yellow
+paper over a large black-and-white photograph, whose dark regions a lighting model can take
+for shadow), for the photometric evaluation.
 """
 
 from __future__ import annotations
@@ -85,7 +87,9 @@ FIG8_SCENES = ("checker-curl", "checker-folds", "checker-oblique-fold", "checker
                "checker-bumpy")
 SHARP_FOLD_SCENES = ("map-folds", "photo-folds", "map-oblique-fold")
 SMOOTH_SHADING_SCENES = ("photo-curl-pointlight", "map-gentle-cone-pointlight")
-FIG9_SCENES = (*SHARP_FOLD_SCENES, "photo-cone", "map-curl", *SMOOTH_SHADING_SCENES)
+COVER_SCENES = ("cover-oblique-fold", "cover-curl-pointlight")  # content taken for shadow
+FIG9_SCENES = (*SHARP_FOLD_SCENES, "photo-cone", "map-curl", *SMOOTH_SHADING_SCENES,
+               *COVER_SCENES)
 SCENE_NAMES = tuple(_CATALOGUE)
 
 

@@ -55,3 +55,22 @@ def test_refused_corrections_fall_back_to_the_edges_then_to_none(monkeypatch) ->
     assert [reason.split(":")[0] for reason in result.review] == [
         "the lighting model was not applied", "the edge correction was not applied"]
     assert not result.illumination_edges.any() and result.shading is None
+
+
+@pytest.mark.parametrize("scene", ["cover-oblique-fold", "cover-curl-pointlight"])
+def test_a_book_cover_with_a_large_dark_photograph_is_never_made_worse(scene, tmp_path) -> None:
+    """Content the lighting model can take for shadow (whole regions of deep black and burnt
+    white): the restoration is at least as close to the unshaded page as its input was."""
+    from bench.scene_bundles import make_bundle, read_rgb
+    from processing.pipeline import RestoreOptions
+    from sim.evaluation import gain_fitted, psnr
+    from station.restoration.restore_bundle import restore_bundle
+
+    bundle = make_bundle(scene, tmp_path, size=(768, 512))
+    control, mask = bundle.control, bundle.mask
+    still = read_rgb(bundle.path / "still.png")
+    result = restore_bundle(bundle.path, tmp_path / "out", RestoreOptions(flatten=False))
+    after = read_rgb(result.restored)
+    before_db = psnr(gain_fitted(still, control, mask), control, mask)
+    after_db = psnr(gain_fitted(after, control, mask), control, mask)
+    assert after_db >= before_db - 0.1, (before_db, after_db)
