@@ -1,9 +1,10 @@
 """Paper Fig. 9: PSNR of shading correction against the unshaded control.
 
-Nine scenes (sharp folds, smooth near-light shading, dark photographs) are rendered at 3072x2048 and processed
-with `--no-flatten`; PSNR (RGB, over the page's pixels) of the input and of the output against
-the unshaded control, raw and after one least-squares gain per channel. Each scene runs twice:
-the full correction and the paper's method alone (no smooth lighting model).
+Nine scenes (sharp folds, smooth near-light shading, dark photographs) are rendered at
+3072x2048 and processed with `--no-flatten`; PSNR (RGB, over the page's pixels) of the input
+and of the output against the unshaded control, raw and after one least-squares gain per
+channel. Each scene runs twice: the full correction and the paper's method alone (no smooth
+lighting model).
 """
 
 from __future__ import annotations

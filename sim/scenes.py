@@ -75,7 +75,7 @@ _CATALOGUE: dict[str, tuple[str, Callable[[], tuple[Sheet, Content, Lighting]]]]
     "cover-oblique-fold": (
         "book cover: yellow paper over a large black-and-white photograph, an oblique fold "
         "across both, directional light",
-        lambda: (FoldedSheet(folds=(150.0,), inclinations_deg=(0.0, 30.0), direction_deg=25.0),
+        lambda: (FoldedSheet(folds=(162.0,), inclinations_deg=(0.0, 32.0), direction_deg=-30.0),
                  CoverArt(), KEY_LIGHT)),
     "cover-curl-pointlight": (
         "book cover: yellow paper over a large black-and-white photograph, right edge curled, "
