@@ -21,8 +21,10 @@ planes are blended bilinearly, which is exact for planes. Two refinements keep f
 
 The surface mask is the region the (inlier) points sample: a morphological closing that
 bridges the gaps between neighbouring points and ends half a spacing beyond the outermost ones.
-Enclosed gaps smaller than 1 % of the page are filled: in a stripe scan they are data gaps
-(a stripe too faint on dark ink), and the fitted planes extend over them.
+Enclosed gaps smaller than 1 % of the page are filled, and so are slits up to 12 point
+spacings wide even where they open onto the page's edge: in a stripe scan both are data gaps
+(a stripe too faint on dark ink, a band of frames lost across a fold), not holes in the page,
+and the fitted planes extend over them, so the page is never torn along a gap.
 
 With faces (a meshed cloud) the given triangles are rasterised and the inverse depth is
 interpolated linearly in (a, b), which is perspective-correct; the nearest surface wins.
@@ -54,6 +56,7 @@ FOLD_NEIGHBOURS = 48
 FOLD_REACH_SPACINGS = 6.0  # covers the FOLD_NEIGHBOURS nearest points (~4 spacings)
 HALF_PLANE_DIRECTIONS = 8
 MAX_HOLE_SHARE = 0.01  # enclosed gaps in the cloud up to this share of the page are filled
+SLIT_SPACINGS = 6.0  # gaps up to twice this many point spacings wide are bridged (_outline)
 TWO_PLANE_ITERATIONS = 3
 
 
@@ -369,7 +372,30 @@ def _outline(pixels: np.ndarray, spacing_px: float, width: int, height: int) -> 
     reach = 1.5 * spacing_px
     dilated = (cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_5) <= reach).astype(np.uint8)
     region = cv2.distanceTransform(dilated, cv2.DIST_L2, cv2.DIST_MASK_5) > reach - 0.5 * spacing_px
-    return _without_small_holes(region, MAX_HOLE_SHARE)
+    return _without_small_holes(_with_slits_bridged(region, SLIT_SPACINGS * spacing_px),
+                                MAX_HOLE_SHARE)
+
+
+def _with_slits_bridged(region: np.ndarray, reach_px: float) -> np.ndarray:
+    """``region`` (H, W) bool with its slits bridged: gaps narrower than twice ``reach_px``
+    that reach at least ``reach_px`` into the page, even where they open onto its edge (a band
+    of stripes lost across a fold, from one side of the page). They are the pixels a closing
+    by a disk of that radius adds, kept by connected piece when the piece reaches that deep
+    into the closed region; the slivers a closing adds at a concave kink of the outline (where
+    a fold meets the page's edge) stay outside, so the outline keeps its shape."""
+    pad = int(np.ceil(reach_px)) + 2  # beyond the image is not page
+    padded = np.pad(region, pad)
+    outside = (~padded).astype(np.uint8)
+    grown = cv2.distanceTransform(outside, cv2.DIST_L2, cv2.DIST_MASK_5) <= reach_px
+    shrunk = cv2.distanceTransform(grown.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5)
+    closed = padded | (shrunk > reach_px)
+    added, count = ndimage.label(closed & ~padded)
+    if count == 0:
+        return region
+    depth = cv2.distanceTransform(closed.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5)
+    deepest = ndimage.maximum(depth, added, index=np.arange(1, count + 1))
+    keep = np.concatenate([[False], np.asarray(deepest) >= reach_px])
+    return region | keep[added][pad:-pad, pad:-pad]
 
 
 def _without_small_holes(region: np.ndarray, max_share: float) -> np.ndarray:

@@ -216,3 +216,23 @@ def test_points_outside_the_view_are_ignored():
     both = build_depth_image(np.concatenate([tilted_plane(uv), far]), None, camera)
     np.testing.assert_array_equal(both.mask, inside.mask)
     np.testing.assert_allclose(both.xyz[both.mask], inside.xyz[inside.mask], atol=1e-5)
+
+
+@pytest.mark.parametrize(("width_spacings", "bridged"), [(4.0, True), (16.0, False)])
+def test_a_slit_of_lost_stripes_open_to_the_edge_is_bridged_when_narrow(width_spacings,
+                                                                         bridged):
+    """Stripes lost in a band from the page's top edge to two thirds down (frames dropped
+    across a fold): a narrow band is bridged by the fitted surface, so the page is not torn
+    along it; a wide one (16 spacings) is left open, as a part of the page not scanned."""
+    camera = still_camera()
+    spacing = 0.9
+    uv = grid_uv(spacing)
+    band = (np.abs(uv[:, 0] - 20.0) < width_spacings * spacing / 2) & (uv[:, 1] > 10.0)
+    depth = build_depth_image(tilted_plane(uv[~band]), None, camera)
+    slit_uv = np.column_stack([np.full(20, 20.0), np.linspace(14.0, 28.0, 20)])
+    pix = np.rint(camera.project(tilted_plane(slit_uv))).astype(int)
+    inside = depth.mask[pix[:, 1], pix[:, 0]]
+    assert inside.all() if bridged else not inside.any()
+    if bridged:
+        truth = plane_hit(camera, pix.astype(float), PLANE_NORMAL, PLANE_OFFSET)
+        np.testing.assert_allclose(depth.xyz[pix[:, 1], pix[:, 0]], truth, atol=0.01)
