@@ -55,15 +55,28 @@ def parse_size(text: str) -> tuple[int, int]:
     return width, height
 
 
-def write_simulated_bundle(scene: str, size: str, seed: int, outdir: Path) -> Path:
-    """Render a catalogue scene and write its bundle with ground truth; refuses to overwrite
-    an existing directory."""
-    from sim.bundle import write_bundle
+def check_scene(scene: str, where: object) -> str:
+    """``scene`` if the simulator's catalogue has it, else an InputError naming ``where``."""
     from sim.scenes import SCENE_NAMES
 
     if scene not in SCENE_NAMES:
         names = ", ".join(SCENE_NAMES)
-        raise InputError("--scene", f"unknown scene {scene!r}; choose from {names}")
+        raise InputError(where, f"unknown scene {scene!r}; choose from {names}")
+    return scene
+
+
+def check_simulated_rig(config: StationConfig, path: object) -> None:
+    """The configuration ``path``'s ``[sim]`` names a scene the simulator has (if any)."""
+    if config.sim is not None:
+        check_scene(config.sim.scene, f"{path}: sim.scene")
+
+
+def write_simulated_bundle(scene: str, size: str, seed: int, outdir: Path) -> Path:
+    """Render a catalogue scene and write its bundle with ground truth; refuses to overwrite
+    an existing directory."""
+    from sim.bundle import write_bundle
+
+    check_scene(scene, "--scene")
     if outdir.exists():
         raise InputError(outdir, "already exists; choose a new bundle directory")
     return write_bundle(scene, outdir, still_size=parse_size(size), seed=seed)

@@ -100,3 +100,14 @@ def test_config_check_names_the_bad_value_and_what_is_allowed(tmp_path, capsys) 
     assert main(["config", "check", str(path)]) == 2
     assert capsys.readouterr().err.strip() == (
         f"station: {path}: sweep.mode: 'spiral': Input should be 'continuous' or 'step'")
+
+
+def test_config_check_refuses_a_scene_the_simulator_does_not_have(tmp_path, capsys) -> None:
+    from station.runtime.config import simulated_rig_toml
+
+    path = tmp_path / "station.toml"
+    path.write_text(simulated_rig_toml("atlas", stripes=100))
+    assert main(["config", "check", str(path)]) == 2
+    error = capsys.readouterr().err.strip()
+    assert error.startswith(f"station: {path}: sim.scene: unknown scene 'atlas'; choose from ")
+    assert "checker-folds" in error and "\n" not in error

@@ -6,10 +6,12 @@ import argparse
 import json
 
 from station.runtime.config import load_config
+from station.simulator import check_simulated_rig
 
 
 def run(args: argparse.Namespace) -> int:
     config = load_config(args.file)
+    check_simulated_rig(config, args.file)
     print(json.dumps({"file": str(args.file), "valid": True,
                       "simulated": config.sim is not None}))
     return 0

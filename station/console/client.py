@@ -22,6 +22,7 @@ from station.daemon.supervisor import Supervisor, pid_file
 from station.runtime.config import config_or_default
 from station.runtime.home import StationHome
 from station.runtime.sockets import PeerTimeoutError, RequestClient, StatusMonitor
+from station.simulator import check_simulated_rig
 
 FINAL_STATES = ("delivered", "failed", "cancelled")
 
@@ -37,6 +38,7 @@ def run_up(config_path: Path | None, home: StationHome) -> dict[str, Any]:
     """Run the station's supervisor in the foreground until it is stopped; refused while
     another station runs on ``home`` (station.daemon.station_lock)."""
     config = config_or_default(config_path)
+    check_simulated_rig(config, config_path)
     if config.remote is not None:
         raise InputError(config_path, "has [remote]: this machine only processes; start its "
                                       "workers with `station worker --name NAME --config FILE`")
