@@ -1,5 +1,5 @@
 """People's text (titles, names, notes) made fit for one-line metadata fields: bag-info.txt
-values, XMP (XML 1.0 forbids most control characters) and TIFF ASCII/UTF-8 tags.
+values, XMP (XML 1.0 forbids most control characters) and TIFF ASCII tags.
 
 Every character is kept as it is, in any script, with its combining marks, joiners and
 direction marks (Unicode category Cf), except control characters (category Cc: tabs, line
@@ -17,3 +17,12 @@ BREAKING = frozenset({"Cc", "Zl", "Zp"})
 def metadata_line(text: str) -> str:
     """``text`` with each control character or line separator replaced by a space, stripped."""
     return "".join(" " if unicodedata.category(c) in BREAKING else c for c in text).strip()
+
+
+def ascii_form(text: str) -> str:
+    """``text`` in 7-bit ASCII for fields that allow nothing else (TIFF 6 ASCII tags): every
+    other character as a Python escape (``\\xce``, ``\\u6771``, ``\\U0001f5fa``) and a
+    backslash doubled, so the text is recovered exactly by decoding ``unicode_escape``; the XMP
+    packet carries the text itself."""
+    return text.encode("unicode_escape").decode("ascii")
+

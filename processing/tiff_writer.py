@@ -1,8 +1,9 @@
 """Archival TIFF output: true resolution tags, provenance tags (and XMP), an sRGB profile.
 
 People's text (a title in the description, an operator as the artist) is any Unicode: the
-TIFF 6 ASCII tags carry it as UTF-8, as the Metadata Working Group's guidelines and exiftool
-write them and as readers decode them, and the XMP packet carries it too.
+TIFF 6 ASCII tags, which allow 7-bit ASCII only, carry its faithful ASCII form
+(processing.metadata_text.ascii_form: escapes that decode back to the text exactly), and the
+XMP packet carries the text itself.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import numpy as np
 import tifffile
 
 from processing.icc_profile import srgb_icc_profile
+from processing.metadata_text import ascii_form
 from processing.xmp_packet import XMP_TAG
 
 ARTIST_TAG = 315
@@ -50,7 +52,7 @@ def write_archival_tiff(
         raise ValueError(f"expected an RGB or RGBA image, got shape {image.shape}")
     extratags = []
     if provenance.artist:
-        extratags.append((ARTIST_TAG, "s", 0, provenance.artist.encode("utf-8"), True))
+        extratags.append((ARTIST_TAG, "s", 0, ascii_form(provenance.artist), True))
     if provenance.xmp:
         extratags.append((XMP_TAG, "B", len(provenance.xmp), provenance.xmp, True))
     options: dict[str, object] = {}
@@ -61,8 +63,8 @@ def write_archival_tiff(
         np.ascontiguousarray(image),
         photometric="rgb",
         extrasamples=("unassalpha",) if image.shape[2] == 4 else None,
-        description=provenance.description.encode("utf-8"),
-        software=provenance.software.encode("utf-8"),
+        description=ascii_form(provenance.description),
+        software=ascii_form(provenance.software),
         datetime=provenance.created.strftime("%Y:%m:%d %H:%M:%S"),
         iccprofile=srgb_icc_profile(),
         extratags=extratags,

@@ -33,17 +33,20 @@ def test_tags_and_pixels_survive(tmp_path):
                                   "\u6771\u4eac\u90fd\u306e\u5730\u56f3",
                                   "\u062e\u0631\u064a\u0637\u0629 \u200f\u0645\u0635\u0631",
                                   "Zo\u00eb Ba\u0301rtfai \U0001f5fa"])
-def test_any_unicode_title_and_artist_come_through_as_utf8(tmp_path, text):
-    """The ASCII tags hold UTF-8 (a French title once failed every scan here)."""
+def test_any_unicode_title_and_artist_come_through_the_ascii_tags_faithfully(tmp_path, text):
+    """The ASCII tags hold 7-bit ASCII that decodes back to the text exactly (a French title
+    once failed every scan here); a lone surrogate, which UTF-8 cannot hold, too."""
     path = tmp_path / "out.tif"
-    write_archival_tiff(path, np.zeros((2, 2, 3), np.uint8), None,
-                        TiffProvenance(f"Title: {text}", "sw", datetime(2026, 1, 1), text))
-    with tifffile.TiffFile(path) as tif:
-        tags = tif.pages[0].tags
-        assert tags["ImageDescription"].value == f"Title: {text}"
-        assert tags["Artist"].value == text
-    raw = path.read_bytes()
-    assert text.encode("utf-8") + b"\0" in raw
+    for title in (text, text + "\ud800"):
+        write_archival_tiff(path, np.zeros((2, 2, 3), np.uint8), None,
+                            TiffProvenance(f"Title: {title} \\ C:\\x", "sw",
+                                           datetime(2026, 1, 1), title))
+        with tifffile.TiffFile(path) as tif:
+            tags = tif.pages[0].tags
+            description, artist = tags["ImageDescription"].value, tags["Artist"].value
+        assert description.isascii() and artist.isascii()
+        assert description.encode().decode("unicode_escape") == f"Title: {title} \\ C:\\x"
+        assert artist.encode().decode("unicode_escape") == title
 
 
 def test_fractional_dpi_is_kept(tmp_path):
