@@ -6,6 +6,8 @@ overwritten, fetched or finished that the key was not given."""
 from __future__ import annotations
 
 import io
+import os
+import stat
 import tarfile
 import threading
 from collections.abc import Iterator
@@ -21,6 +23,7 @@ from station.daemon.job_queue import JobQueue
 from station.formats.folder_transfer import pack_folder, unpack_folder
 from station.runtime.config import DispatcherConfig, simulated_config
 from station.runtime.home import StationHome
+from station.runtime.privacy import share_with_archivists
 from station.runtime.sockets import (
     CurveKeys,
     EndpointError,
@@ -130,8 +133,9 @@ def test_a_key_can_only_act_as_the_worker_it_names(station: Station) -> None:
             worker="lab-2", payload=pack_folder(station.watch))
     refused(lab2, "done", "unknown operation", scan_id=station.scan_id, worker="lab-2",
             bag="/dev/null")
-    assert lab2.call("failed", scan_id=station.scan_id, worker="lab-2",
-                     reason="x")[0].result == {"state": "processing"}  # not its job: no change
+    refused(lab2, "failed", "not being processed by lab-2", scan_id=station.scan_id,
+            worker="lab-2", reason="x")
+    refused(lab2, "take", "not the name of the key", session="lab-1's session")  # no worker
     scan = station.queue.get(station.scan_id)
     assert scan.state == "processing" and scan.worker == "lab-1"
     assert (station.watch / "earlier-bag" / "bagit.txt").read_text() == "kept"
@@ -158,8 +162,8 @@ def test_done_needs_the_job_and_a_bag_in_the_watch_folder(station: Station) -> N
         jobs.done(station.scan_id, "worker-1", str(station.watch / "earlier-bag"))
     jobs.take("worker-1")
     for bag in ("/dev/null", str(station.watch), str(station.home.root / "bundles" / "b"),
-                str(station.watch / "no-such-bag")):
-        with pytest.raises(ValueError, match="not a bag in the watch folder"):
+                str(station.watch / "no-such-bag"), str(station.watch / "earlier-bag")):
+        with pytest.raises(ValueError, match=r"not the bag of .* in the watch folder"):
             jobs.done(station.scan_id, "worker-1", bag)
     assert station.queue.get(station.scan_id).state == "processing"
     bag = station.watch / station.scan_id
@@ -183,6 +187,40 @@ def test_a_message_beyond_the_transfer_limit_is_dropped_with_its_sender(station:
     assert again.call("renew", scan_id=station.scan_id, worker="lab-1")[0].result == {
         "renewed": True}
     again.close()
+
+
+def test_sharing_a_bag_with_the_archivists_follows_no_link(tmp_path: Path) -> None:
+    """A link planted in the watch folder (as a bag, or inside one) must not open the
+    station's own files to the archivists' group."""
+    secret = tmp_path / "home" / "queue.sqlite"
+    secret.parent.mkdir()
+    secret.write_text("titles")
+    os.chmod(secret, 0o600)
+    os.chmod(secret.parent, 0o700)
+    bag = tmp_path / "watch" / "bag"
+    (bag / "data").mkdir(parents=True)
+    (bag / "data" / "restored.tif").write_text("x")
+    (bag / "data" / "queue").symlink_to(secret)
+    (bag / "data" / "home").symlink_to(secret.parent)
+    share_with_archivists(bag, 0o750, None)
+    assert stat.S_IMODE((bag / "data" / "restored.tif").stat().st_mode) == 0o640
+    assert stat.S_IMODE(secret.stat().st_mode) == 0o600
+    assert stat.S_IMODE(secret.parent.stat().st_mode) == 0o700
+    planted = tmp_path / "watch" / "planted"
+    planted.symlink_to(secret.parent)
+    with pytest.raises(ValueError, match="not a bag folder"):
+        share_with_archivists(planted, 0o750, None)
+    assert stat.S_IMODE(secret.stat().st_mode) == 0o600
+
+
+def test_extracted_files_get_the_stations_modes_not_the_archives(tmp_path: Path) -> None:
+    buffer = io.BytesIO()
+    with tarfile.open(fileobj=buffer, mode="w") as tar:
+        info = tarfile.TarInfo("restored.tif")
+        info.size, info.mode = 3, 0o777
+        tar.addfile(info, io.BytesIO(b"abc"))
+    out = unpack_folder(buffer.getvalue(), tmp_path / "out", "lab-1's restoration")
+    assert stat.S_IMODE((out / "restored.tif").stat().st_mode) == 0o640
 
 
 def sparse_bomb() -> bytes:

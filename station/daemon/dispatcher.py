@@ -41,6 +41,7 @@ from station.runtime.sockets import (
 log = logging.getLogger(__name__)
 WORKER_NAME = KEY_NAME  # a worker's name: a key's name, or the station's own worker-N
 OWN_WORKER = re.compile(r"worker-[0-9]+")  # the names of the station's own workers
+STAGE_NAME = re.compile(r"[a-z_]{1,32}")  # a processing stage a worker reports
 
 
 def check_worker_name(worker: object) -> str:
@@ -54,8 +55,8 @@ def check_worker_name(worker: object) -> str:
 def key_holder(server: ControlServer, handler: Handler) -> Handler:
     """``handler`` for requests whose ``worker`` is the name of the key they came with;
     any other is refused (and logged), whatever it asks."""
-    def checked(worker: str, **args: Any) -> Any:
-        if worker != server.peer:
+    def checked(worker: str | None = None, **args: Any) -> Any:
+        if server.peer is None or worker != server.peer:
             log.warning("refused a request from key %s naming worker %r", server.peer, worker)
             raise PermissionError(f"worker {worker!r} is not the name of the key that sent "
                                   f"the request ({server.peer})")
@@ -72,7 +73,7 @@ class Dispatcher:
         self.config = config
         self.publisher = publisher
         self.queue = JobQueue(home.queue, lease_s=config.job_lease_s)
-        self.sessions: dict[str, str] = {}  # worker session: the scan last handed to it
+        self.sessions: dict[tuple[str, str], str] = {}  # (worker, session): its last scan
         self.stopping = False  # set while the station stops: no new jobs are handed out
 
     def handlers(self) -> dict[str, Handler]:
@@ -107,7 +108,7 @@ class Dispatcher:
         check_worker_name(worker)
         if self.stopping:
             return {}
-        held = self.sessions.get(session) if session else None
+        held = self.sessions.get((worker, session)) if session else None
         scan = self.queue.get(held) if held else None
         if scan is None or scan.state != "processing" or scan.worker != worker \
                 or not self.queue.renew(scan.scan_id, worker):
@@ -115,7 +116,7 @@ class Dispatcher:
         if scan is None:
             return {}
         if session:
-            self.sessions[session] = scan.scan_id
+            self.sessions[(worker, session)] = scan.scan_id
         return Job.of(scan).as_message()
 
     def _held(self, scan_id: str, worker: str) -> Scan:
@@ -132,6 +133,8 @@ class Dispatcher:
                  ) -> dict[str, Any]:
         """A remote worker's stage, published on the supervisor's status for the operator."""
         self._held(scan_id, worker)
+        if not isinstance(stage, str) or not STAGE_NAME.fullmatch(stage):
+            raise ValueError(f"{stage!r} is not a stage name")
         self.publisher.event("progress", scan_id=scan_id, worker=worker, stage=stage,
                              fraction=float(fraction))
         return {}
@@ -152,6 +155,7 @@ class Dispatcher:
         finally:
             shutil.rmtree(work, ignore_errors=True)
         self.queue.delivered(scan_id, bag)
+        self._forget(scan_id)
         return {"bag": str(bag)}
 
     def renew(self, scan_id: str, worker: str) -> dict[str, Any]:
@@ -160,16 +164,19 @@ class Dispatcher:
     def done(self, scan_id: str, worker: str, bag: str) -> dict[str, Any]:
         """A local worker delivered the scan it holds, as the bag ``bag`` in the watch
         folder."""
-        self._held(scan_id, worker)
+        scan = self._held(scan_id, worker)
         watch = self.home.watch(self.config.watch).resolve()
         delivered = Path(bag).resolve()
-        if delivered.parent != watch or not delivered.is_dir():
-            raise ValueError(f"{bag}: not a bag in the watch folder {watch}")
-        self.queue.delivered(scan_id, Path(bag))
+        if delivered.parent != watch or delivered.name != scan.scan_id \
+                or not delivered.is_dir():
+            raise ValueError(f"{bag}: not the bag of {scan.scan_id} in the watch folder {watch}")
+        self.queue.delivered(scan_id, delivered)
         self._forget(scan_id)
         return {"state": "delivered"}
 
     def failed(self, scan_id: str, worker: str, reason: str) -> dict[str, Any]:
+        """``worker`` could not process the scan it holds; any other report is refused."""
+        self._held(scan_id, worker)
         self._forget(scan_id)
         return {"state": self.queue.attempt_failed(scan_id, worker, reason)}
 

@@ -24,7 +24,8 @@ def pack_folder(folder: Path) -> bytes:
 def unpack_folder(data: bytes | memoryview, target: Path, what: str) -> Path:
     """Extract tar bytes into the new folder ``target``; anything but plain files and folders
     inside it (links, devices, absolute or parent paths, and sparse files, which can claim any
-    size in a few bytes: a bomb) is refused, naming ``what``. Plain files hold no more than
+    size in a few bytes: a bomb) is refused, naming ``what``; the files get the station's own
+    modes, not the archive's. Plain files hold no more than
     the archive itself, and a member claiming more is a truncated archive, also refused."""
     target = Path(target)
     try:
@@ -34,7 +35,15 @@ def unpack_folder(data: bytes | memoryview, target: Path, what: str) -> Path:
             if odd:
                 raise InputError(what, f"{odd[0]}: not a plain file")
             target.mkdir(parents=True)
-            tar.extractall(target, filter="data")
+            tar.extractall(target, filter=_private_data)
     except tarfile.TarError as exc:
         raise InputError(what, f"not a folder archive: {exc}") from None
     return target
+
+
+def _private_data(member: tarfile.TarInfo, path: str) -> tarfile.TarInfo:
+    """tarfile's ``data`` filter, and the station's own modes (0750 folders, 0640 files)
+    whatever the archive says."""
+    return tarfile.data_filter(member, path).replace(
+        mode=0o750 if member.isdir() else 0o640, deep=False)
+

@@ -41,16 +41,16 @@ def open_private_log(path: Path):
 
 def wider_than_private(home: Path) -> list[str]:
     """One line for HOME and each of its PRIVATE_NAMES that other users may read, write or
-    enter, saying how to close it."""
+    enter, or its group write, saying how to close it."""
     found = []
     for path in (home, *(home / name for name in PRIVATE_NAMES)):
         try:
             mode = stat.S_IMODE(path.stat().st_mode)
         except FileNotFoundError:
             continue
-        if mode & 0o007:
-            found.append(f"{path}: other users may read it (mode {mode:04o}); "
-                         f"chmod -R o-rwx {path}")
+        if mode & 0o027:
+            found.append(f"{path}: wider than its user's and group's (mode {mode:04o}: "
+                         f"others may read it or the group write it); chmod -R g-w,o-rwx {path}")
     return found
 
 
@@ -64,12 +64,20 @@ def group_id(name: str) -> int:
 
 def share_with_archivists(bag: Path, mode: int, group: str | None) -> None:
     """Give the delivered ``bag`` the watch folder's ``mode`` (folders; files get it without
-    the execute and set-id bits) and, if named, its ``group``."""
+    the execute and set-id bits) and, if named, its ``group``. Links are never followed (a
+    link put in the watch folder must not open the station's own files), and a bag that is
+    itself a link is refused (ValueError)."""
+    if bag.is_symlink() or not bag.is_dir():
+        raise ValueError(f"{bag}: not a bag folder (a link or a file); left as it is")
     gid = -1 if group is None else group_id(group)
-    file_mode = mode & 0o666
-    for path in (bag, *bag.rglob("*")):
-        if gid != -1:
-            os.chown(path, -1, gid, follow_symlinks=False)
-        if path.is_symlink():
-            continue
-        os.chmod(path, mode if path.is_dir() else file_mode)
+    for folder, _, files in os.walk(bag, followlinks=False):  # links to folders: not entered
+        _share(Path(folder), mode, gid)
+        for name in files:
+            if not (Path(folder) / name).is_symlink():
+                _share(Path(folder) / name, mode & 0o666, gid)
+
+
+def _share(path: Path, mode: int, gid: int) -> None:
+    if gid != -1:
+        os.chown(path, -1, gid, follow_symlinks=False)
+    os.chmod(path, mode)

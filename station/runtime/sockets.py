@@ -51,6 +51,7 @@ log = logging.getLogger(__name__)
 HEARTBEAT_PERIOD_S = 0.25
 SILENT_AFTER_S = 2.0
 LINGER_MS = 200
+LIMITED_QUEUE = 4  # messages a size-limited socket queues before it stops reading
 
 
 class EndpointError(StationError, ValueError):
@@ -99,15 +100,20 @@ def client_key_names(folder: Path) -> dict[bytes, str]:
 
 
 class KeyNamingAuthenticator(ThreadAuthenticator):
-    """ZAP for a CURVE server: lets in the keys of ``clients_dir`` only, and gives each
-    connection the name of its key file as its User-Id."""
+    """ZAP for a CURVE server: lets in the keys of ``clients_dir`` as read once at start
+    (``names``) and no other, and gives each connection the name of its key file as its
+    User-Id. A key file added later is let in only after a restart."""
 
     def __init__(self, context: zmq.Context, clients_dir: Path):
         super().__init__(context)
         self.names = client_key_names(clients_dir)
 
+    def callback(self, domain: str, z85_key: bytes) -> bool:
+        """Whether the client key (z85) is one of ``names`` (the credentials provider)."""
+        return z85_key in self.names
+
     def curve_user_id(self, client_public_key: bytes) -> str:
-        return self.names[z85.encode(client_public_key)]
+        return self.names.get(z85.encode(client_public_key), "")
 
 
 def _apply_curve(context: zmq.Context, socket: zmq.Socket, keys: CurveKeys, server: bool
@@ -126,7 +132,7 @@ def _apply_curve(context: zmq.Context, socket: zmq.Socket, keys: CurveKeys, serv
         raise EndpointError("CURVE server needs the directory of authorised client keys")
     authenticator = KeyNamingAuthenticator(context, keys.clients_dir)
     authenticator.start()
-    authenticator.configure_curve(domain="*", location=str(keys.clients_dir))
+    authenticator.configure_curve_callback(domain="*", credentials_provider=authenticator)
     socket.curve_server = True
     return authenticator
 
@@ -146,6 +152,8 @@ def open_socket(context: zmq.Context, kind: int, endpoint: str, *, bind: bool,
     socket = context.socket(kind)
     socket.linger = LINGER_MS
     socket.setsockopt(zmq.MAXMSGSIZE, max_message_bytes)
+    if max_message_bytes > 0:  # a few large messages queued at most, not a thousand
+        socket.setsockopt(zmq.RCVHWM, LIMITED_QUEUE)
     try:
         if curve is not None:
             authenticator = _apply_curve(context, socket, curve, server=bind)
