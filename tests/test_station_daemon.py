@@ -105,9 +105,10 @@ def test_a_worker_killed_mid_job_still_delivers_the_scan_once(running, module_st
 def test_a_bad_bundle_fails_with_its_reason_and_does_not_block_the_next(running,
                                                                         module_stations) -> None:
     home, _, _ = running
-    bad = home / "bundles" / "broken"
-    bad.mkdir(parents=True)
+    bad = home / "bundles" / "broken"  # made as the station makes its files: private
+    bad.mkdir(mode=0o750, parents=True)
     (bad / "scan.json").write_text("{not json")
+    (bad / "scan.json").chmod(0o640)
     queue = JobQueue(home / "queue.sqlite")
     try:
         broken = queue.new_scan("Broken bundle")
