@@ -26,3 +26,8 @@ def ascii_form(text: str) -> str:
     packet carries the text itself."""
     return text.encode("unicode_escape").decode("ascii")
 
+
+def review_line(reasons: list[str]) -> str:
+    """Why a restoration wants a person's look, as one line (the report's ``review``)."""
+    return metadata_line("; ".join(map(str, reasons)))
+

@@ -157,10 +157,10 @@ def correct_shading(
     h, w = mask.shape
     nothing = np.zeros((h, w), bool)
     if not (options.edges or options.smooth) or mask.sum() < MIN_SURFACE_PIXELS:
-        return ShadingResult(image.copy(), nothing, nothing.copy(), None)
+        return _unchanged(image)
     geometry = surface_geometry(depth.xyz, mask, options.normal_sigma_mm)
     if not np.isfinite(geometry.pitch_mm):
-        return ShadingResult(image.copy(), nothing, nothing.copy(), None)
+        return _unchanged(image)
 
     yuv = rgb_to_yuv(image)
     log_y = np.log(np.maximum(yuv[..., 0], LUMINANCE_FLOOR))
@@ -201,7 +201,7 @@ def correct_shading(
             notes.append(f"lighting model not used: it explains {100 * explained:.0f} % of the "
                          f"luminance changes (at least {100 * options.min_explained:.0f} % "
                          "needed: reflectance, not shading)")
-            return ShadingResult(image.copy(), nothing, nothing.copy(), None, "none", notes)
+            return _unchanged(image, notes)
         log_shading[~mask] = 0.0
         matching = matching_modelled_step(
             near, log_y, log_shading, crease_orientation, STEP_HALF_SPAN_PX,
@@ -227,7 +227,15 @@ def correct_shading(
             return ShadingResult(corrected.image, corrected.illumination, corrected.bleed, None,
                                  "edges", notes, review)
         review.append(f"the edge correction was not applied: {why}")
-    return ShadingResult(image.copy(), nothing, nothing.copy(), None, "none", notes, review)
+    return _unchanged(image, notes, review)
+
+
+def _unchanged(image: np.ndarray, notes: list[str] | None = None,
+               review: list[str] | None = None) -> ShadingResult:
+    """The image as it came, with no correction applied (and why, if there is a reason)."""
+    nothing = np.zeros(image.shape[:2], bool)
+    return ShadingResult(image.copy(), nothing, nothing.copy(), None, "none", notes or [],
+                         review or [])
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from processing.mesh_previews import over_white
-from processing.metadata_text import metadata_line
+from processing.metadata_text import metadata_line, review_line
 from station import __version__
 from station.formats.image_header import check_image_size
 from station.runtime.atomic_files import StagedFolder
@@ -91,7 +91,7 @@ def bag_info(scan: dict[str, object], report: dict[str, object] | None = None
     report = report or {}
     if report.get("review"):
         info["Review-Required"] = "yes"
-        info["Review-Reason"] = metadata_line("; ".join(map(str, report["review"])))
+        info["Review-Reason"] = review_line(report["review"])
     native = report.get("native_ppi")
     if isinstance(native, dict) and "median" in native:
         info["Native-PPI"] = f"{native['median']:g} (from {native['min']:g} to {native['max']:g})"

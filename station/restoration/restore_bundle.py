@@ -18,7 +18,7 @@ import numpy as np
 
 from processing.errors import InputError
 from processing.mesh_previews import mesh_previews
-from processing.metadata_text import metadata_line
+from processing.metadata_text import metadata_line, review_line
 from processing.pipeline import RestoreOptions, RestoreResult, restore
 from processing.ply_writer import write_mesh_ply
 from processing.tiff_writer import TiffProvenance, quantize, write_archival_tiff
@@ -27,6 +27,7 @@ from station import __version__
 from station.formats.scan_bundle import ScanBundle, load_bundle
 
 SOFTWARE = f"scanstation {__version__}"
+INTERPOLATED_BEYOND = 1.1  # output ppi over native ppi said in the TIFF's description
 
 
 @dataclass(frozen=True)
@@ -35,7 +36,6 @@ class ProcessOutput:
 
     restored: Path
     report: dict[str, object]
-INTERPOLATED_BEYOND = 1.1  # output ppi over native ppi said in the TIFF's description
 
 
 def still_as_float(bundle: ScanBundle) -> np.ndarray:
@@ -69,7 +69,7 @@ def _write_outputs(
                         f"a native {result.report['native_ppi']['median']:g} ppi on the page "
                         f"({factor:g}x).")
     if result.report.get("review"):
-        description += " Review: " + "; ".join(result.report["review"]) + "."
+        description += f" Review: {review_line(result.report['review'])}."
     created = datetime.now().astimezone()
     operator = bundle.scan.get("operator")
     artist = metadata_line(operator) if isinstance(operator, str) else None
