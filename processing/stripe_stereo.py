@@ -8,7 +8,8 @@ epipolar lines are straight (x_r^T E x_l = 0 with the essential matrix E = [t]_x
 back to a distorted right pixel on the same segment, so no rectified resampling is needed and
 slanted stripes are interpolated along their own direction. Segments are joined only between
 nearby peaks (``max_line_gap``, ``max_position_jump``), and crossings at grazing angles are
-rejected. Points are then triangulated and filtered by reprojection error and depth range.
+rejected. Points are then triangulated and filtered by reprojection error and by the working
+volume that the calibration implies (no world-frame convention is assumed).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from processing.camera import Camera
-from processing.stereo_geometry import relative_pose, triangulate
+from processing.stereo_geometry import relative_pose, triangulate, working_volume_mask
 from processing.stereo_options import DEFAULT_STEREO, StereoOptions
 from processing.stripe_peaks import DEFAULT_PEAKS, PeakOptions, StripePoints, detect_stripe
 
@@ -116,9 +117,12 @@ def triangulate_stripe(left: Camera, right: Camera, left_stripe: StripePoints,
     points = triangulate(left, right, left_match, right_match)
     error = np.maximum(reprojection_errors(left, points, left_match),
                        reprojection_errors(right, points, right_match))
-    z_low, z_high = options.z_range_mm
-    keep = ((error <= options.max_reprojection_px) & (points[:, 2] >= z_low)
-            & (points[:, 2] <= z_high) & np.isfinite(points).all(axis=1))
+    keep = np.isfinite(points).all(axis=1)
+    keep[keep] = working_volume_mask(left, right, points[keep])
+    keep &= error <= options.max_reprojection_px
+    if options.z_range_mm is not None:
+        z_low, z_high = options.z_range_mm
+        keep &= (points[:, 2] >= z_low) & (points[:, 2] <= z_high)
     left_peak = left_stripe.peak[index].astype(np.float64)
     weights = 1.0 / (1.0 / left_peak ** 2 + 1.0 / right_peak ** 2)
     return StripeCloud(points[keep], weights[keep])

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
-from processing.camera import Camera
+from processing.camera import Camera, camera_from_arrays
+from processing.stereo_geometry import convergence_depth_mm, working_volume_mask
 from processing.stripe_peaks import StripePoints
 from processing.stripe_stereo import (
     StereoOptions,
@@ -118,3 +120,41 @@ def test_gaps_and_depth_range_filter_points() -> None:
     assert len(triangulate_stripe(LEFT, RIGHT, left, right, options)) == 0
     empty = StripePoints(left.lines[:0], left.positions[:0], left.peak[:0])
     assert len(triangulate_stripe(LEFT, RIGHT, empty, right)) == 0
+
+
+def moved_world(camera: Camera, R: np.ndarray, t: np.ndarray) -> Camera:
+    """``camera`` in a world frame where old points X are at R X + t."""
+    return camera_from_arrays(camera.K, camera.dist, camera.R @ R.T, camera.t - camera.R @ R.T @ t,
+                              camera.size)
+
+
+def test_the_working_volume_comes_from_the_calibration_not_the_world_frame() -> None:
+    # The sim rig's optical axes meet near the table, about 560 mm from the left camera.
+    depth = convergence_depth_mm(LEFT, RIGHT)
+    assert depth is not None and 540.0 < depth < 580.0
+    start, end = np.array([0.0, -80.0, 20.0]), np.array([0.0, 80.0, 20.0])
+    left, right = scanned_stripe(LEFT, start, end), scanned_stripe(RIGHT, start, end)
+    expected = triangulate_stripe(LEFT, RIGHT, left, right)
+    assert len(expected) > 0.95 * len(left)
+    # A world frame whose table is 700 mm below z = 0 and turned: the same stripe, moved.
+    R, _ = cv2.Rodrigues(np.array([0.3, -0.2, 1.1]))
+    t = np.array([40.0, -25.0, -700.0])
+    moved = triangulate_stripe(moved_world(LEFT, R, t), moved_world(RIGHT, R, t), left, right)
+    assert len(moved) == len(expected)
+    np.testing.assert_allclose(moved.points, expected.points @ R.T + t, atol=1e-6)
+
+
+def test_points_outside_the_working_volume_are_dropped() -> None:
+    # Far below the table (a mismatch along the epipolar line) or behind a camera: not page.
+    points = np.array([[0.0, 0.0, 10.0], [0.0, 0.0, -400.0], [0.0, 0.0, 800.0], [5.0, 5.0, 200.0]])
+    np.testing.assert_array_equal(working_volume_mask(LEFT, RIGHT, points),
+                                  [True, False, False, True])
+
+
+def test_parallel_cameras_bound_only_to_the_front_of_both() -> None:
+    K = np.array([[1000.0, 0, 320], [0, 1000.0, 240], [0, 0, 1]])
+    left = camera_from_arrays(K, np.zeros(5), np.eye(3), np.zeros(3), (640, 480))
+    right = camera_from_arrays(K, np.zeros(5), np.eye(3), np.array([-100.0, 0, 0]), (640, 480))
+    assert convergence_depth_mm(left, right) is None
+    points = np.array([[0.0, 0.0, 5000.0], [0.0, 0.0, -5.0]])
+    np.testing.assert_array_equal(working_volume_mask(left, right, points), [True, False])
