@@ -24,7 +24,10 @@ bridges the gaps between neighbouring points and ends half a spacing beyond the 
 Enclosed gaps smaller than 1 % of the page are filled, and so are slits up to 12 point
 spacings wide even where they open onto the page's edge: in a stripe scan both are data gaps
 (a stripe too faint on dark ink, a band of frames lost across a fold), not holes in the page,
-and the fitted planes extend over them, so the page is never torn along a gap.
+and the fitted planes extend over them, so the page is never torn along a gap. Given the
+still image, that region only guides the search for the page's own outline in it
+(processing.page_outline), and the surface is the fitted planes carried out to that outline:
+corners the stripes missed and dark content they fell off are page.
 
 With faces (a meshed cloud) the given triangles are rasterised and the inverse depth is
 interpolated linearly in (a, b), which is perspective-correct; the nearest surface wins.
@@ -41,6 +44,7 @@ from scipy.spatial import cKDTree
 
 from processing.camera import Camera
 from processing.errors import InputError
+from processing.page_outline import PageOutline, page_outline
 
 DEFAULT_LATTICE_PX = 6
 DEFAULT_KERNEL_SPACINGS = 1.2
@@ -57,6 +61,8 @@ FOLD_REACH_SPACINGS = 6.0  # covers the FOLD_NEIGHBOURS nearest points (~4 spaci
 HALF_PLANE_DIRECTIONS = 8
 MAX_HOLE_SHARE = 0.01  # enclosed gaps in the cloud up to this share of the page are filled
 SLIT_SPACINGS = 6.0  # gaps up to twice this many point spacings wide are bridged (_outline)
+OUTLINE_BAND_SPACINGS = 2 * SLIT_SPACINGS  # the page's edge is sought this far either side (the
+# widest gap the outline bridges: stripes can end that short of an edge)
 TWO_PLANE_ITERATIONS = 3
 
 
@@ -70,6 +76,7 @@ class DepthImage:
 
     xyz: np.ndarray
     mask: np.ndarray
+    outline: PageOutline | None = None  # the page's outline in the still, when it was sought
 
 
 def build_depth_image(
@@ -79,10 +86,13 @@ def build_depth_image(
     lattice_px: int = DEFAULT_LATTICE_PX,
     kernel_spacings: float = DEFAULT_KERNEL_SPACINGS,
     crease_deg: float = DEFAULT_CREASE_DEG,
+    still: np.ndarray | None = None,
 ) -> DepthImage:
     """Depth image of the cloud (or its triangles) seen by the still camera (Paper Sec. 3).
 
-    ``kernel_spacings``: sigma of the Gaussian fit weights in mean point spacings."""
+    ``kernel_spacings``: sigma of the Gaussian fit weights in mean point spacings. Given the
+    ``still`` image, a face-less cloud's surface reaches the page's own outline in it
+    (processing.page_outline) instead of ending where the cloud's points end."""
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) == 0:
         raise InputError("cloud", f"points must have shape (N, 3) with N > 0, got {pts.shape}")
@@ -95,7 +105,8 @@ def build_depth_image(
     front = cam[:, 2] > 0
     if front.sum() < 3:
         raise InputError("cloud", f"only {int(front.sum())} points lie in front of the camera")
-    return _fitted_surface(pts[front], cam[front], camera, lattice, kernel_spacings, crease_deg)
+    return _fitted_surface(pts[front], cam[front], camera, lattice, kernel_spacings, crease_deg,
+                           still)
 
 
 @dataclass(frozen=True)
@@ -270,9 +281,11 @@ def _fitted_surface(
     lattice: NodeLattice,
     kernel_spacings: float,
     crease_deg: float,
+    still: np.ndarray | None,
 ) -> DepthImage:
     """Depth image of a face-less cloud from robust local plane fits on the node lattice (points
-    seen outside the lattice's reach, beyond one node past the image border, do not count)."""
+    seen outside the lattice's reach, beyond one node past the image border, do not count),
+    over the page's outline in ``still`` when given."""
     pix = camera.project(pts)
     seen = lattice.covers(pix)
     pix, cam = pix[seen], cam[seen]
@@ -289,9 +302,15 @@ def _fitted_surface(
                 cv2.multiply(lattice.upsample(inverse[..., 2]), b)),
     )
     mask = _outline(pix[fitted.weight > 0], fitted.spacing_px, camera.width, camera.height)
+    outline = None
+    if still is not None:
+        outline = page_outline(still, mask, OUTLINE_BAND_SPACINGS * fitted.spacing_px)
+        mask = outline.mask
     mask &= np.isfinite(w)
     _envelope_at_folds(w, a, b, mask, lattice, inverse, node_ab, fitted.fold, crease_deg)
-    return _depth_from_inverse_depth(w, a, b, mask, camera)
+    depth = _depth_from_inverse_depth(w, a, b, mask, camera)
+    depth.outline = outline
+    return depth
 
 
 def _node_planes(

@@ -99,8 +99,13 @@ def restore(
     timer = StageTimer(on_stage)
     report: dict[str, object] = {"points_in": len(points)}
     with timer.stage("depth_image"):  # robust fits: isolated outliers carry no weight
-        depth = build_depth_image(points, faces, camera)
+        depth = build_depth_image(points, faces, camera, still=still)
     report["surface_pixels"] = int(depth.mask.sum())
+    review: list[str] = []
+    if depth.outline is not None:
+        report["page_outline"] = depth.outline.as_dict()
+        if depth.outline.note:  # the still did not give the page's edge: corners may be short
+            review.append(f"page outline: {depth.outline.note}")
     intermediates: dict[str, np.ndarray] = {}
     image = still
     if options.shading:
@@ -108,12 +113,13 @@ def restore(
             shaded = correct_shading(still, depth, options.shading_options)
         image = shaded.image
         report["shading"] = {"applied": shaded.applied, "notes": shaded.notes}
-        if shaded.review:  # a correction refused by its own check: an archivist should look
-            report["review"] = list(shaded.review)
+        review.extend(shaded.review)  # a correction refused by its own check
         intermediates["illumination_edges"] = shaded.illumination_edges
         intermediates["bleed_restored"] = shaded.bleed_restored
         if shaded.shading is not None:
             intermediates["shading"] = shaded.shading
+    if review:  # what an archivist should look at
+        report["review"] = review
     if not options.flatten:
         report["seconds"] = timer.seconds
         return RestoreResult(image, None, intermediates, report)

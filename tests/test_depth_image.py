@@ -236,3 +236,43 @@ def test_a_slit_of_lost_stripes_open_to_the_edge_is_bridged_when_narrow(width_sp
     if bridged:
         truth = plane_hit(camera, pix.astype(float), PLANE_NORMAL, PLANE_OFFSET)
         np.testing.assert_allclose(depth.xyz[pix[:, 1], pix[:, 0]], truth, atol=0.01)
+
+
+def still_of_tilted_page(camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+    """The still of the tilted-plane page (cream, two black squares) on a dark table, and the
+    true page mask (pixel centres on the page)."""
+    ys, xs = np.mgrid[0:camera.height, 0:camera.width]
+    pix = np.column_stack([xs.ravel(), ys.ravel()]).astype(float)
+    hit = plane_hit(camera, pix, PLANE_NORMAL, PLANE_OFFSET).reshape(camera.height,
+                                                                     camera.width, 3)
+    u, v = hit[..., 0], hit[..., 1]
+    page = (u >= 0) & (u <= PAGE[0]) & (v >= 0) & (v <= PAGE[1])
+    dark = ((np.abs(u - 12.0) < 4.0) | (np.abs(u - 28.0) < 4.0)) & (np.abs(v - 15.0) < 4.0)
+    still = np.where(page[..., None], np.where(dark[..., None], 0.04, [0.86, 0.83, 0.76]),
+                     [0.16, 0.16, 0.17])
+    return cv2.GaussianBlur(still.astype(np.float32), (0, 0), 0.7), page
+
+
+def test_with_the_still_the_surface_reaches_the_pages_own_outline():
+    """A stripe cloud that stops short of the page's edges, misses its corners and has no
+    points on two black squares: given the still, the depth image covers the whole page, one
+    piece, and the surface carried across the squares is the page's own plane."""
+    camera = still_camera()
+    uv = grid_uv()
+    lost = (((np.abs(uv[:, 0] - 12.0) < 4.0) | (np.abs(uv[:, 0] - 28.0) < 4.0))
+            & (np.abs(uv[:, 1] - 15.0) < 4.0))
+    short = (uv[:, 0] < 1.5) | (uv[:, 0] > PAGE[0] - 2.5) | (uv[:, 1] > PAGE[1] - 1.5)
+    corner = np.min([np.hypot(*(uv - c).T) for c in ((0, 0), (40, 0), (0, 30), (40, 30))],
+                    axis=0) < 4.0
+    still, page = still_of_tilted_page(camera)
+    points = tilted_plane(uv[~(lost | short | corner)])
+    without = build_depth_image(points, None, camera)
+    assert (without.mask & page).sum() < 0.93 * page.sum()  # the cloud alone clips the page
+    depth = build_depth_image(points, None, camera, still=still)
+    assert depth.outline is not None and depth.outline.source == "still"
+    assert (depth.mask & page).sum() >= 0.995 * page.sum()
+    assert (depth.mask & ~page).sum() <= 0.005 * page.sum()
+    ys, xs = np.nonzero(depth.mask)
+    truth = plane_hit(camera, np.column_stack([xs, ys]).astype(float), PLANE_NORMAL,
+                      PLANE_OFFSET)
+    np.testing.assert_allclose(depth.xyz[ys, xs], truth, atol=0.02)
