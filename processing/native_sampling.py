@@ -7,6 +7,8 @@ is the native sampling in pixels per mm, 25.4 times that in ppi. Over the page, 
 flat area, the median is the page's native resolution and the 5th and 95th percentiles its
 range (a curled or tilted part is sampled more coarsely). An output written at more ppi than
 the median is interpolated by their ratio, which the restoration says in its report and TIFF.
+By default the output is written at the native median itself, rounded to a whole ppi
+(``native_output_ppi``), so the master claims no resolution that was never captured.
 """
 
 from __future__ import annotations
@@ -41,3 +43,9 @@ def native_ppi(pixels: np.ndarray, uv_mm: np.ndarray, faces: np.ndarray) -> dict
     low, median, high = (float(ppi[order][np.searchsorted(weight, p / 100.0)])
                          for p in PERCENTILES)
     return {"min": low, "median": median, "max": high}
+
+
+def native_output_ppi(native: dict[str, float]) -> float:
+    """The output sampling that claims no more than was captured: the native median (ppi,
+    from ``native_ppi``) rounded to a whole ppi, at least 1."""
+    return float(max(1, round(native["median"])))

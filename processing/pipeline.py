@@ -18,7 +18,7 @@ from processing.depth_image import DepthImage, build_depth_image
 from processing.flatten import flatten_mesh
 from processing.mesh_parts import largest_part
 from processing.meshing import SurfaceMesh, mesh_from_depth_image
-from processing.native_sampling import native_ppi
+from processing.native_sampling import native_output_ppi, native_ppi
 from processing.restore_defaults import DEFAULT_DPI, DEFAULT_MESH_SPACING_PX
 from processing.shading import ShadingOptions, correct_shading
 from processing.texture_map import MM_PER_INCH, warp_to_flat
@@ -32,7 +32,7 @@ class RestoreOptions:
     shading: bool = True
     pins: Literal["diameter", "bottom"] = "diameter"
     isometric: bool = True
-    dpi: float = DEFAULT_DPI
+    dpi: float | None = DEFAULT_DPI  # None: the still camera's native sampling on the page
     mesh_spacing_px: float = DEFAULT_MESH_SPACING_PX
     shading_options: ShadingOptions = field(default_factory=ShadingOptions)
 
@@ -50,7 +50,8 @@ class RestoreOptions:
             steps.append(
                 f"least-squares conformal flattening (pins: {self.pins}"
                 f"{', as-rigid-as-possible isometric refinement' if self.isometric else ''};"
-                f" mesh spacing {self.mesh_spacing_px:g} px) texture-mapped at {self.dpi:g} ppi"
+                f" mesh spacing {self.mesh_spacing_px:g} px) texture-mapped at "
+                + (f"{self.dpi:g} ppi" if self.dpi is not None else "the still's native sampling")
             )
         return "; ".join(steps) if steps else "no correction"
 
@@ -145,11 +146,12 @@ def _flatten(
     with timer.stage("flatten"):
         flat = flatten_mesh(mesh, pins=options.pins, isometric=options.isometric)
     report["distortion"] = flat.distortion.summary()
-    with timer.stage("texture_map"):
-        warped = warp_to_flat(image, mesh, flat.uv_mm, camera, options.dpi)
-    report["output_size"] = [int(warped.rgba.shape[1]), int(warped.rgba.shape[0])]
     native = native_ppi(mesh.pixels, flat.uv_mm, mesh.faces)
     report["native_ppi"] = {key: round(value, 1) for key, value in native.items()}
+    dpi = options.dpi if options.dpi is not None else native_output_ppi(native)
+    with timer.stage("texture_map"):
+        warped = warp_to_flat(image, mesh, flat.uv_mm, camera, dpi)
+    report["output_size"] = [int(warped.rgba.shape[1]), int(warped.rgba.shape[0])]
     report["output_ppi"] = float(warped.dpi)
     report["interpolation_factor"] = round(float(warped.dpi) / native["median"], 2)
     pixels = (flat.uv_mm - warped.origin_mm) * warped.dpi / MM_PER_INCH

@@ -38,7 +38,8 @@ def map_folds(tmp_path_factory):
 
 def test_flattened_checkerboard_is_accurate_true_to_scale_and_upright(checker_folds, tmp_path):
     out = tmp_path / "out"
-    assert main(["process", str(checker_folds.path), "-o", str(out), "--no-shading"]) == 0
+    assert main(["process", str(checker_folds.path), "-o", str(out), "--no-shading",
+                 "--dpi", "400"]) == 0
     restored = out / "restored.tif"
     dpi = tiff_dpi(restored)
     assert dpi == pytest.approx(400.0)
@@ -60,6 +61,20 @@ def test_flattened_checkerboard_is_accurate_true_to_scale_and_upright(checker_fo
         description = tif.pages[0].tags["ImageDescription"].value
     assert f"Interpolated: written at 400 ppi from a native {report['native_ppi']['median']:g}" \
         in description
+
+
+def test_by_default_the_page_is_written_at_the_stills_native_sampling(checker_folds, tmp_path):
+    out = tmp_path / "out"
+    assert main(["process", str(checker_folds.path), "-o", str(out), "--no-shading"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    native = report["native_ppi"]["median"]
+    assert report["output_ppi"] == round(native)
+    assert tiff_dpi(out / "restored.tif") == pytest.approx(round(native))
+    assert abs(report["interpolation_factor"] - 1.0) < 0.02
+    with tifffile.TiffFile(out / "restored.tif") as tif:
+        description = tif.pages[0].tags["ImageDescription"].value
+    assert "Interpolated" not in description
+    assert "texture-mapped at the still's native sampling" in description
 
 
 def test_shading_correction_gains_psnr_on_a_folded_map(map_folds, tmp_path):

@@ -46,7 +46,9 @@ def add_restore_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pins", choices=("diameter", "bottom"), default="diameter",
                         help="conformal map pins: mesh diameter or the two bottom corners")
     parser.add_argument("--dpi", type=_positive, default=DEFAULT_DPI,
-                        help=f"output resolution in pixels per inch (default {DEFAULT_DPI:g})")
+                        help="output resolution in pixels per inch (default: the still"
+                             " camera's native sampling on the page; more is interpolated,"
+                             " and the TIFF says so)")
     parser.add_argument("--mesh-spacing", type=_positive, default=DEFAULT_MESH_SPACING_PX,
                         help="mesh vertex spacing in still-image pixels "
                              f"(default {DEFAULT_MESH_SPACING_PX:g})")
