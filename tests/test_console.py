@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import io
+import json
 from pathlib import Path
 
 from processing.errors import InputError
+from station.console.demo import sampling_line
 from station.console.progress_line import ProgressLine
 from station.console.shell import Console, status_line
 from station.runtime.home import StationHome
@@ -67,3 +69,16 @@ def test_processing_stages_advance_in_order_to_the_whole_job() -> None:
     assert fractions[0] == 0.0 and fractions == sorted(fractions) and fractions[-1] < 1.0
     assert stage_fraction("something else") == 1.0
 
+
+
+def test_the_demo_says_plainly_how_finely_its_still_sampled_the_page(tmp_path):
+    (tmp_path / "raw").mkdir()
+    (tmp_path / "raw" / "calibration.json").write_text(
+        json.dumps({"cameras": {"still": {"size": [768, 512]}}}), encoding="utf-8")
+    (tmp_path / "report.json").write_text(json.dumps(
+        {"output_ppi": 55.0, "native_ppi": {"min": 52.8, "median": 54.8, "max": 56.8}}),
+        encoding="utf-8")
+    line = sampling_line(tmp_path)
+    assert line.startswith("sampling: 55 ppi, the still camera's own on the page")
+    assert "from 52.8 to 56.8 ppi) with a 768x512 still" in line
+    assert "gives 4 times as much" in line

@@ -20,6 +20,18 @@ from station.runtime.home import StationHome
 STARTUP_S = 120.0
 
 
+def sampling_line(data: Path) -> str:
+    """The restored page's sampling, said plainly (from the bag's ``data`` folder): the
+    simulated rig's still is kept small so that the demo is quick."""
+    report = json.loads((data / "report.json").read_text(encoding="utf-8"))
+    calibration = json.loads((data / "raw" / "calibration.json").read_text(encoding="utf-8"))
+    width, height = calibration["cameras"]["still"]["size"]
+    native = report["native_ppi"]
+    return (f"sampling: {report['output_ppi']:g} ppi, the still camera's own on the page (from"
+            f" {native['min']:g} to {native['max']:g} ppi) with a {width}x{height} still; the"
+            f" station's 3072x2048 still camera gives {3072 / width:g} times as much")
+
+
 def run_demo(outdir: Path, scene: str | None = None) -> Path:
     """Run one scan on a fresh simulated station under ``outdir``; returns the restored TIFF."""
     home = outdir / "home"
@@ -43,6 +55,7 @@ def run_demo(outdir: Path, scene: str | None = None) -> Path:
                                f" (logs in {log_path(StationHome(home), 'worker-1').parent})")
         restored = Path(result["bag"]) / "data" / "restored.tif"
         print(f"delivered: {result['bag']}\nrestored TIFF: {restored}", flush=True)
+        print(sampling_line(Path(result["bag"]) / "data"), flush=True)
         return restored
     finally:
         run_station(home, "down")
