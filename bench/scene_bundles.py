@@ -91,6 +91,15 @@ class CheckerResult:
         return self.accuracy.mean_px / self.native_px if self.accuracy else float("nan")
 
 
+def _expected_rotation(bundle: BenchBundle, restored: Path) -> float:
+    """The rotation (radians) of a correct output against the page's axes: none for a page the
+    restoration deskewed (its report's ``deskew_deg``), else the page's in the still image."""
+    report = json.loads((restored.parent / "report.json").read_text(encoding="utf-8"))
+    if report.get("deskew_deg", 0.0) != 0.0:
+        return 0.0
+    return page_rotation_in_image(make_scene(bundle.truth["scene"], bundle.still_size))
+
+
 def restored_checker_accuracy(bundle: BenchBundle, restored: Path) -> CheckerResult:
     """Find the checkerboard corners in ``restored`` (restored.tif of ``bundle``) and measure
     them against the bundle's ground truth."""
@@ -103,6 +112,6 @@ def restored_checker_accuracy(bundle: BenchBundle, restored: Path) -> CheckerRes
     if corners is None:
         return CheckerResult(0, None, dpi, native)
     true_mm = np.asarray(checker["corners_mm"])
-    upright = page_rotation_in_image(make_scene(bundle.truth["scene"], bundle.still_size))
-    accuracy = corner_accuracy(corners, dpi, true_mm, true_mm * dpi / MM_PER_INCH, upright)
+    accuracy = corner_accuracy(corners, dpi, true_mm, true_mm * dpi / MM_PER_INCH,
+                               _expected_rotation(bundle, restored))
     return CheckerResult(len(corners), accuracy, dpi, native)

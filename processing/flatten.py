@@ -25,7 +25,7 @@ from processing.conformal import (
 from processing.distortion import DistortionReport, distortion_report
 from processing.errors import InputError
 from processing.isometric import arap_refine, scale_to_area
-from processing.orientation import upright
+from processing.orientation import deskewed, upright
 
 PinStrategy = Literal["diameter", "bottom"]
 
@@ -52,6 +52,7 @@ class FlatMap:
     arap_iterations: int
     arap_energies: tuple[float, ...]
     seconds: dict[str, float] = field(default_factory=dict)
+    deskew_deg: float = 0.0  # turn that squared a rectangular page (processing.orientation)
 
 
 def _validated(mesh: MeshLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -102,7 +103,7 @@ def flatten_mesh(mesh: MeshLike, pins: PinStrategy = "diameter", isometric: bool
         refined = arap_refine(vertices, faces, uv)
         uv, iterations, energies = refined.uv, refined.iterations, refined.energies
     lap("arap")
-    uv = upright(uv, pixels, faces)
+    uv, deskew_deg = deskewed(upright(uv, pixels, faces), faces)
     report = distortion_report(vertices, faces, uv)
     lap("orient_and_report")
-    return FlatMap(uv, report, pinned_idx, energy, iterations, energies, seconds)
+    return FlatMap(uv, report, pinned_idx, energy, iterations, energies, seconds, deskew_deg)

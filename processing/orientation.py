@@ -7,13 +7,23 @@ by polar decomposition into the rotation (and, if its determinant is negative, t
 between the map and the image; removing it makes u run along image +x and v along image +y
 (down), the convention of the flat output. The map is then translated so that
 min(u) = min(v) = 0.
+
+A page whose flat outline is a rectangle (its area at least ``RECTANGULAR_SHARE`` of its
+minimum-area bounding rectangle) is then deskewed: turned by the small angle (at most
+``MAX_DESKEW_DEG``) that puts its edges along the output's axes, so a page lying a degree askew
+on the table comes out square. Any other outline (torn, irregular, a part of a page) keeps the
+still image's up.
 """
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from processing.isometric import signed_areas
+
+RECTANGULAR_SHARE = 0.97
+MAX_DESKEW_DEG = 10.0
 
 
 def uv_to_pixel_jacobians(uv: np.ndarray, pixels: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -43,3 +53,28 @@ def upright(uv: np.ndarray, pixels: np.ndarray, faces: np.ndarray) -> np.ndarray
     u increases along image +x, v along image +y, and uv -> pixels keeps orientation."""
     aligned = uv @ image_alignment(uv, pixels, faces).T
     return aligned - aligned.min(axis=0)
+
+
+def rectangle_skew_deg(uv: np.ndarray, faces: np.ndarray) -> float | None:
+    """Rotation (degrees, counter-clockwise in uv) of the edges of a rectangular flat outline
+    from the uv axes, in (-45, 45], or None when the outline is not a rectangle (its mesh
+    area below ``RECTANGULAR_SHARE`` of its minimum-area bounding rectangle)."""
+    used = uv[np.unique(faces)]
+    (_, _), (width, height), angle = cv2.minAreaRect(used.astype(np.float32))
+    if width * height <= 0:
+        return None
+    if float(np.abs(signed_areas(uv, faces)).sum()) < RECTANGULAR_SHARE * width * height:
+        return None
+    return float((angle + 45.0) % 90.0 - 45.0)
+
+
+def deskewed(uv: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, float]:
+    """``uv`` turned so that a rectangular outline's edges lie along the axes (at most
+    ``MAX_DESKEW_DEG``), with min(u) = min(v) = 0, and the angle turned (degrees; 0 when the
+    outline is not a rectangle or lies further askew)."""
+    skew = rectangle_skew_deg(uv, faces)
+    if skew is None or abs(skew) > MAX_DESKEW_DEG:
+        return uv, 0.0
+    a = np.radians(-skew)
+    turned = uv @ np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]).T
+    return turned - turned.min(axis=0), -skew

@@ -146,6 +146,7 @@ def _flatten(
     with timer.stage("flatten"):
         flat = flatten_mesh(mesh, pins=options.pins, isometric=options.isometric)
     report["distortion"] = flat.distortion.summary()
+    report["deskew_deg"] = round(flat.deskew_deg, 3)
     native = native_ppi(mesh.pixels, flat.uv_mm, mesh.faces)
     report["native_ppi"] = {key: round(value, 1) for key, value in native.items()}
     dpi = options.dpi if options.dpi is not None else native_output_ppi(native)
