@@ -121,3 +121,69 @@ def gain_fitted(image: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> n
     ref = np.asarray(reference, np.float64)
     gains = (img[mask] * ref[mask]).sum(axis=0) / np.maximum((img[mask] ** 2).sum(axis=0), 1e-12)
     return img * gains
+
+
+@dataclass(frozen=True)
+class OutlineAccuracy:
+    """How whole and how square a restored rectangular page is (issue-level measures beyond
+    the paper): the share of the true page's area the output covers, the distance (mm) from
+    the true page's edge to the output's edge (mean and 95th percentile along the edge), and
+    the skew (degrees) of the page's edges from the output's axes."""
+
+    completeness: float
+    outline_mean_mm: float
+    outline_p95_mm: float
+    skew_deg: float
+
+
+def outline_accuracy(alpha: np.ndarray, ppi: float,
+                     page_mm: tuple[float, float]) -> OutlineAccuracy:
+    """Measure a restored page (``alpha`` (H, W) bool, the output's coverage, at ``ppi``)
+    against the true ``page_mm`` (width, height) rectangle, turned as the output's
+    minimum-area rectangle and centred between the output's median edges (so a clipped corner
+    or a spike does not move it)."""
+    px_per_mm = ppi / MM_PER_INCH
+    ys, xs = np.nonzero(alpha)
+    _, _, angle = cv2.minAreaRect(np.column_stack([xs, ys]).astype(np.float32))
+    skew = (angle + 45.0) % 90.0 - 45.0  # the output is upright: u along +x, turned by skew
+    centre = _median_edges_centre(alpha, skew)
+    a = np.radians(skew)
+    axes = np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])  # rows: page u, v
+    half = 0.5 * px_per_mm * np.array([page_mm[0], page_mm[1]])
+    corners = centre + (np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * half) @ axes
+    true_page = np.zeros(alpha.shape, np.uint8)
+    cv2.fillPoly(true_page, [np.rint(corners).astype(np.int32)], 1)
+    true_page = true_page.astype(bool)
+    completeness = float((alpha & true_page).sum()) / float(true_page.sum())
+    edge = alpha & ~(cv2.erode(alpha.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0)
+    to_edge = cv2.distanceTransform((~edge).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    samples = []
+    for start, end in zip(corners, np.roll(corners, -1, axis=0), strict=True):
+        t = np.linspace(0.0, 1.0, max(2, int(np.hypot(*(end - start)))))[:, None]
+        samples.append(start + t * (end - start))
+    perimeter = np.rint(np.concatenate(samples)).astype(int)
+    inside = ((perimeter[:, 0] >= 0) & (perimeter[:, 0] < alpha.shape[1])
+              & (perimeter[:, 1] >= 0) & (perimeter[:, 1] < alpha.shape[0]))
+    distance_mm = np.full(len(perimeter), np.inf)
+    distance_mm[inside] = to_edge[perimeter[inside, 1], perimeter[inside, 0]] / px_per_mm
+    return OutlineAccuracy(completeness, float(np.mean(distance_mm)),
+                           float(np.percentile(distance_mm, 95)), float(skew))
+
+
+def _median_edges_centre(alpha: np.ndarray, skew_deg: float) -> np.ndarray:
+    """Pixel (x, y) midway between the median left and right, top and bottom ends of the
+    rows and columns of ``alpha`` turned by ``-skew_deg`` about the image centre."""
+    height, width = alpha.shape
+    pivot = (width / 2.0, height / 2.0)
+    turn = cv2.getRotationMatrix2D(pivot, skew_deg, 1.0)  # undoes the skew (y down)
+    level = cv2.warpAffine(alpha.astype(np.uint8), turn, (width, height),
+                           flags=cv2.INTER_NEAREST) > 0
+    rows, cols = level.any(axis=1), level.any(axis=0)
+    left = np.argmax(level[rows], axis=1)
+    right = width - 1 - np.argmax(level[rows][:, ::-1], axis=1)
+    top = np.argmax(level[:, cols], axis=0)
+    bottom = height - 1 - np.argmax(level[::-1][:, cols], axis=0)
+    level_centre = np.array([0.5 * (np.median(left) + np.median(right)),
+                             0.5 * (np.median(top) + np.median(bottom)), 1.0])
+    back = cv2.invertAffineTransform(turn)
+    return back @ level_centre

@@ -1,9 +1,10 @@
 """The Fig. 8 / Fig. 9 measures give known answers on constructed cases."""
 
+import cv2
 import numpy as np
 import pytest
 
-from sim.evaluation import corner_accuracy, fit_similarity, gain_fitted, psnr
+from sim.evaluation import corner_accuracy, fit_similarity, gain_fitted, outline_accuracy, psnr
 
 
 def test_similarity_recovers_known_transform():
@@ -33,3 +34,40 @@ def test_psnr_and_gain():
     mask = np.ones((10, 10), bool)
     assert psnr(ref + 0.1, ref, mask) == pytest.approx(20.0)
     np.testing.assert_allclose(gain_fitted(ref * 0.8, ref, mask), ref)
+
+
+def drawn_output(page_mm, ppi, degrees, *, clip_mm=0.0, spike_mm=0.0):
+    """The alpha of a restored page: the true rectangle turned by ``degrees``, one corner cut
+    by a ``clip_mm`` triangle and a ``spike_mm`` tooth on the right edge."""
+    px = ppi / 25.4
+    size = (int(page_mm[1] * px * 1.3), int(page_mm[0] * px * 1.3))
+    centre = np.array([size[1], size[0]]) / 2.0
+    a = np.radians(degrees)
+    axes = np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
+    def place(points_mm):
+        return np.rint(centre + (np.asarray(points_mm) - np.array(page_mm) / 2) * px @ axes
+                       ).astype(np.int32)
+    alpha = np.zeros(size, np.uint8)
+    w, h = page_mm
+    cv2.fillPoly(alpha, [place([[0, 0], [w, 0], [w, h], [0, h]])], 1)
+    if clip_mm:
+        cv2.fillPoly(alpha, [place([[-5, -5], [clip_mm + 5, -5], [-5, clip_mm + 5]])], 0)
+    if spike_mm:
+        cv2.fillPoly(alpha, [place([[w, h / 2 - 2], [w + spike_mm, h / 2], [w, h / 2 + 2]])], 1)
+    return alpha.astype(bool)
+
+
+def test_a_whole_square_page_measures_complete_on_its_edge_and_unskewed():
+    acc = outline_accuracy(drawn_output((280.0, 200.0), 50.0, 0.0), 50.0, (280.0, 200.0))
+    assert acc.completeness > 0.995
+    assert acc.outline_p95_mm < 0.6  # within a pixel (0.5 mm at 50 ppi)
+    assert abs(acc.skew_deg) < 0.05
+
+
+def test_a_skewed_page_with_a_clipped_corner_and_a_spike_measures_so():
+    alpha = drawn_output((280.0, 200.0), 50.0, 1.1, clip_mm=40.0, spike_mm=9.0)
+    acc = outline_accuracy(alpha, 50.0, (280.0, 200.0))
+    assert acc.skew_deg == pytest.approx(1.1, abs=0.15)
+    clipped = 0.5 * 40.0 * 40.0 / (280.0 * 200.0)  # 1.4 % of the page
+    assert acc.completeness == pytest.approx(1.0 - clipped, abs=0.004)
+    assert acc.outline_p95_mm > 5.0  # the clipped corner is far from the true edge
