@@ -29,6 +29,7 @@ BENCHMARKS = {
     "calibration": "bench.calibration_accuracy",
     "sweep": "bench.sweep_timing",
     "station": "bench.station_timing",
+    "whole-page": "bench.whole_page",
     "laser-faults": "bench.laser_faults",
 }
 OUT = Path(__file__).resolve().parent / "out"

@@ -2,11 +2,12 @@
 
 1. Peak fits (3-point Gaussian, least-squares Gaussian, centre of mass) on synthetic
    pixel-integrated Gaussian stripe profiles with known subpixel offsets and sensor noise.
-2. Simulated sweeps of the curl, folds and bumpy scenes reconstructed with each fit: distance of
-   the points to the true surface (RMS, median, 95th percentile) [RMS <= 0.03 mm], outliers
-   farther than 2 mm [<= 0.1 %], point count [>= 300,000 for the page] and coverage: the share
-   of the page seen by both video cameras that has a point within 1 mm [>= 99 %]; each as
-   triangulated and after the crease-preserving smoothing that `station reconstruct` applies.
+2. Simulated sweeps of the curl, steep spine-side curl (55 deg), folds and bumpy scenes
+   reconstructed with each fit: distance of the points to the true surface (RMS, median, 95th
+   percentile) [RMS <= 0.03 mm], outliers farther than 2 mm [<= 0.1 %], point count [>= 300,000
+   for the page] and coverage: the share of the page seen by both video cameras that has a
+   point within 1 mm [>= 99 %]; each as triangulated and after the crease-preserving smoothing
+   that `station reconstruct` applies.
 3. Speed of one 640x480 stereo pair (stripe detection in both images, matching and
    triangulation, frames in memory) on one core [>= 300 pairs/s].
 
@@ -45,13 +46,14 @@ Three parts (targets in brackets):
   Gaussian (`lsq`) and centre of mass (`com`), on synthetic pixel-integrated Gaussian stripe
   profiles with known subpixel offsets, stripe widths (sigma, px) and sensor noise (DN): error
   in pixels.
-- **sweep**: 900-stripe simulated sweeps (640x480 stereo pair, 1 DN sensor noise, about
-  0.33 mm between stripes) of the curl, folds and bumpy scenes, reconstructed with each fit, as
-  triangulated and after the crease-preserving smoothing that `station reconstruct` applies by
-  default: distance of the points to the true surface (RMS of the inliers, median, 95th
-  percentile; mm) [RMS 0.03 mm; the paper's rig: 0.5 mm], the share of outliers farther than
-  2 mm [0.1 %], the point count [300,000 for the page], and the coverage, the share of the page
-  seen by both video cameras that has a point within 1 mm [99 %].
+- **sweep**: 900-stripe simulated sweeps (640x480 stereo pair, 1 DN sensor noise, about 0.33 mm
+  between stripes) of the curl, steep spine-side curl (55 deg at the edge), folds and bumpy
+  scenes, reconstructed with each fit, as triangulated and after the crease-preserving
+  smoothing that `station reconstruct` applies by default: distance of the points to the true
+  surface (RMS of the inliers, median, 95th percentile; mm) [RMS 0.03 mm; the paper's rig: 0.5
+  mm], the share of outliers farther than 2 mm [0.1 %], the point count [300,000 for the page],
+  and the coverage, the share of the page seen by both video cameras that has a point within 1
+  mm [99 %].
 - **speed**: stereo pairs per second for one 640x480 pair (stripe detection in both images,
   matching and triangulation, frames in memory) on one core [300 pairs/s].
 
@@ -60,7 +62,7 @@ is only about 11 DN above 1 DN of noise; points on bright paper are at about 0.0
 smoothing, weighted by the stripe's contrast, removes it. After smoothing the least-squares
 Gaussian is as accurate as the 3-point fit and slower; centre of mass is the least accurate
 (`station reconstruct --peak` selects the fit)."""
-SCENES = ("checker-curl", "checker-folds", "checker-bumpy")
+SCENES = ("checker-curl", "checker-spine-curl", "checker-folds", "checker-bumpy")
 STRIPES = 900  # about 0.33 mm between stripes on the page (30 s of frames at 30 fps)
 PROFILE_SIGMAS_PX = (0.6, 0.9, 1.4)
 PROFILE_NOISE_DN = (0.0, 1.0, 3.0)

@@ -32,6 +32,7 @@ class RestoreOptions:
     shading: bool = True
     pins: Literal["diameter", "bottom"] = "diameter"
     isometric: bool = True
+    page_outline: bool = True  # the page ends at its outline in the still, not the cloud's
     dpi: float | None = DEFAULT_DPI  # None: the still camera's native sampling on the page
     mesh_spacing_px: float = DEFAULT_MESH_SPACING_PX
     shading_options: ShadingOptions = field(default_factory=ShadingOptions)
@@ -53,6 +54,8 @@ class RestoreOptions:
                 f" mesh spacing {self.mesh_spacing_px:g} px) texture-mapped at "
                 + (f"{self.dpi:g} ppi" if self.dpi is not None else "the still's native sampling")
             )
+        if steps and self.page_outline:
+            steps.insert(0, "page outline from the still image")
         return "; ".join(steps) if steps else "no correction"
 
 
@@ -100,7 +103,8 @@ def restore(
     timer = StageTimer(on_stage)
     report: dict[str, object] = {"points_in": len(points)}
     with timer.stage("depth_image"):  # robust fits: isolated outliers carry no weight
-        depth = build_depth_image(points, faces, camera, still=still)
+        depth = build_depth_image(points, faces, camera,
+                                  still=still if options.page_outline else None)
     report["surface_pixels"] = int(depth.mask.sum())
     review: list[str] = []
     if depth.outline is not None:

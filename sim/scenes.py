@@ -42,6 +42,10 @@ _CATALOGUE: dict[str, tuple[str, Callable[[], tuple[Sheet, Content, Lighting]]]]
     "checker-cone": (
         "checkerboard, right part rolled onto a cone (fan-shaped curl)",
         lambda: (CONE, Checkerboard(), KEY_LIGHT)),
+    "checker-spine-curl": (
+        "checkerboard, a book page whose spine side rises steeply: curled onto a 60 mm "
+        "cylinder, 55 deg at the edge",
+        lambda: (CurlSheet(radius=60.0, start=222.0), Checkerboard(), KEY_LIGHT)),
     "checker-bumpy": (
         "checkerboard, non-developable sheet with gaussian bumps",
         lambda: (BUMPY, Checkerboard(), KEY_LIGHT)),
@@ -84,7 +88,7 @@ _CATALOGUE: dict[str, tuple[str, Callable[[], tuple[Sheet, Content, Lighting]]]]
 }
 
 FIG8_SCENES = ("checker-curl", "checker-folds", "checker-oblique-fold", "checker-cone",
-               "checker-bumpy")
+               "checker-spine-curl", "checker-bumpy")
 SHARP_FOLD_SCENES = ("map-folds", "photo-folds", "map-oblique-fold")
 SMOOTH_SHADING_SCENES = ("photo-curl-pointlight", "map-gentle-cone-pointlight")
 COVER_SCENES = ("cover-oblique-fold", "cover-curl-pointlight")  # content taken for shadow

@@ -54,6 +54,9 @@ def add_restore_options(parser: argparse.ArgumentParser) -> None:
                              f"(default {DEFAULT_MESH_SPACING_PX:g})")
     parser.add_argument("--no-isometric", action="store_true",
                         help="skip the as-rigid-as-possible refinement (conformal map only)")
+    parser.add_argument("--no-page-outline", action="store_true",
+                        help="end the page where the cloud ends instead of at its outline in"
+                             " the still (a page on a table of its own colour)")
     parser.add_argument("--no-illumination-edges", action="store_true",
                         help="do not remove 3D-guided illumination edges")
     parser.add_argument("--no-bleed-correction", action="store_true",

@@ -17,6 +17,7 @@ def restore_options(args: argparse.Namespace) -> RestoreOptions:
         shading=not args.no_shading,
         pins=args.pins,
         isometric=not args.no_isometric,
+        page_outline=not args.no_page_outline,
         dpi=args.dpi,
         mesh_spacing_px=args.mesh_spacing,
         shading_options=ShadingOptions(
