@@ -18,7 +18,13 @@ from bench.scene_bundles import make_bundle, read_rgb
 from processing.pipeline import RestoreOptions
 from processing.shading import ShadingOptions
 from sim.evaluation import gain_fitted, psnr
-from sim.scenes import COVER_SCENES, FIG9_SCENES, SHARP_FOLD_SCENES, SMOOTH_SHADING_SCENES
+from sim.scenes import (
+    COVER_SCENES,
+    FIG9_SCENES,
+    HARD_CONTENT_SCENES,
+    SHARP_FOLD_SCENES,
+    SMOOTH_SHADING_SCENES,
+)
 from station.restoration.restore_bundle import restore_bundle
 
 TITLE = "Shading correction (paper Fig. 9): PSNR against the unshaded control, dB"
@@ -83,6 +89,8 @@ def _kind(name: str) -> str:
         return "sharp folds"
     if name in COVER_SCENES:
         return "dark photo"
+    if name in HARD_CONTENT_SCENES:
+        return "ledger" if name.startswith("ledger") else "dark poster"
     return "near lamp" if name in SMOOTH_SHADING_SCENES else "curved"
 
 

@@ -341,3 +341,95 @@ class CoverArt(TextureContent):
         image[top:] = (0.03 + 0.95 * luminance)[..., None]
         return image
 
+
+
+@dataclass(frozen=True)
+class LedgerArt(TextureContent):
+    """A handwritten ledger: tinted paper with foxing and brown stains, dense small printed
+    text (1.8 mm letters on 4 mm lines), handwriting in blue-black ink and ruled line art,
+    drawn from ``seed`` (content with fine dark detail on a paper that is not white)."""
+
+    width: float = PAGE_WIDTH_MM
+    height: float = PAGE_HEIGHT_MM
+    seed: int = 21
+    px_per_mm: float = 12.0
+    margin: float = 14.0
+
+    def _draw(self, rows, cols):
+        rng = np.random.default_rng(self.seed)
+        ppm = self.px_per_mm
+        tint = np.array([0.90, 0.84, 0.70], np.float32)
+        foxing = 0.035 * _value_noise(rng, rows, cols, 25.0 * ppm)
+        image = np.clip(tint + foxing[..., None], 0.0, 1.0).astype(np.float32)
+        for _ in range(4):  # tea stains: soft brown blobs
+            mask = np.zeros((rows, cols), np.uint8)
+            centre = np.array([rng.uniform(0.1, 0.9) * self.width,
+                               rng.uniform(0.1, 0.9) * self.height])
+            cv2.fillPoly(mask, [_to_texel(_blob(rng, centre, rng.uniform(12.0, 30.0)), ppm)],
+                         255, cv2.LINE_AA, shift=4)
+            alpha = cv2.GaussianBlur(mask.astype(np.float32) / 255.0, (0, 0), 1.5 * ppm) * 0.3
+            image += alpha[..., None] * (np.array([0.62, 0.46, 0.26], np.float32) - image)
+        canvas = np.round(np.clip(image, 0.0, 1.0) * 255).astype(np.uint8)
+        aa = cv2.LINE_AA
+        font = cv2.FONT_HERSHEY_SIMPLEX
+        lo, hi = self.margin, np.array([self.width, self.height]) - self.margin
+        for y in np.arange(lo + 4.0, 0.55 * self.height, 4.0):  # printed text, dense
+            x = lo
+            while x < hi[0] - 12.0:
+                word = _word(rng).lower()
+                origin = (round(x * ppm), round(y * ppm))
+                cv2.putText(canvas, word, origin, font, 1.8 * ppm / 22.0, (32, 26, 20),
+                            max(1, round(0.18 * ppm)), aa)
+                x += 1.25 * len(word) + 2.0
+        for y in np.arange(0.6 * self.height, hi[1], 7.0):  # ruled lines and handwriting
+            cv2.line(canvas, (round(lo * ppm), round(y * ppm)), (round(hi[0] * ppm),
+                     round(y * ppm)), (150, 120, 120), max(1, round(0.15 * ppm)), aa)
+            start = np.array([lo + rng.uniform(0.0, 20.0), y - 2.0])
+            stroke = _meander(rng, start, rng.uniform(60.0, 200.0))
+            stroke[:, 1] = y - 2.0 + 1.5 * np.sin(stroke[:, 0] * 2.1)  # a line of script
+            stroke = stroke[stroke[:, 0] < hi[0]]
+            cv2.polylines(canvas, [_to_texel(stroke, ppm)], False, (26, 38, 90),
+                          max(1, round(0.35 * ppm)), aa, shift=4)
+        for _ in range(3):  # line art: ruled boxes and circles
+            c = np.array([rng.uniform(0.2, 0.8) * self.width, rng.uniform(0.6, 0.85) * self.height])
+            cv2.circle(canvas, tuple(int(v) for v in _to_texel(c, ppm)),
+                       round(rng.uniform(6.0, 14.0) * ppm * 16), (60, 50, 45),
+                       max(1, round(0.2 * ppm)), aa, shift=4)
+        return canvas.astype(np.float32) / 255.0
+
+
+@dataclass(frozen=True)
+class PosterArt(TextureContent):
+    """A poster that is mostly one dark colour: full-bleed navy, a high-contrast halftone
+    photograph (white dots on black on a 1.2 mm screen at 45 degrees) filling the right part,
+    and a pale title, drawn from ``seed``."""
+
+    width: float = PAGE_WIDTH_MM
+    height: float = PAGE_HEIGHT_MM
+    seed: int = 31
+    px_per_mm: float = 10.0
+    photo_from: float = 0.6  # share of the width where the photograph starts
+    screen_mm: float = 1.2
+
+    def _draw(self, rows, cols):
+        rng = np.random.default_rng(self.seed)
+        ppm = self.px_per_mm
+        image = np.empty((rows, cols, 3), np.float32)
+        image[:] = (0.06, 0.07, 0.15)
+        start = round(self.photo_from * cols)
+        tone = np.zeros((rows, cols - start), np.float32)
+        for cell_mm in (60.0, 25.0, 10.0):
+            tone += (cell_mm / 60.0) ** 0.5 * _value_noise(rng, rows, cols - start, cell_mm * ppm)
+        tone = 1.0 / (1.0 + np.exp(-2.5 * tone / tone.std()))  # deep blacks, bright whites
+        ys, xs = np.mgrid[0:rows, 0:cols - start].astype(np.float32) / ppm
+        a = np.float32(np.pi / 4)
+        su = (xs * np.cos(a) + ys * np.sin(a)) / self.screen_mm
+        sv = (-xs * np.sin(a) + ys * np.cos(a)) / self.screen_mm
+        distance = np.hypot(su - np.round(su), sv - np.round(sv))  # to the screen's dots
+        dot = np.clip((np.sqrt(tone / np.pi) - distance) * self.screen_mm * ppm + 0.5, 0, 1)
+        image[:, start:] = (0.03 + 0.92 * dot)[..., None]
+        canvas = np.round(image * 255).astype(np.uint8)
+        cv2.putText(canvas, _word(rng), (round(0.05 * cols), round(0.25 * rows)),
+                    cv2.FONT_HERSHEY_DUPLEX, 14.0 * ppm / 22.0, (235, 225, 170),
+                    max(1, round(1.6 * ppm)), cv2.LINE_AA)
+        return canvas.astype(np.float32) / 255.0

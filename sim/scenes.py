@@ -13,7 +13,15 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from sim.content import Checkerboard, Content, CoverArt, MapArt, PhotoArt
+from sim.content import (
+    Checkerboard,
+    Content,
+    CoverArt,
+    LedgerArt,
+    MapArt,
+    PhotoArt,
+    PosterArt,
+)
 from sim.lighting import DirectionalLight, Lighting, PointLight
 from sim.scene import Scene
 from sim.sheets import BumpySheet, ConeSheet, CurlSheet, FoldedSheet, Sheet
@@ -85,6 +93,22 @@ _CATALOGUE: dict[str, tuple[str, Callable[[], tuple[Sheet, Content, Lighting]]]]
         "book cover: yellow paper over a large black-and-white photograph, right edge curled, "
         "near point light",
         lambda: (CurlSheet(radius=150.0, start=180.0), CoverArt(seed=12), LAMP)),
+    "ledger-oblique-fold": (
+        "handwritten ledger: dense small text, handwriting and line art on stained, tinted "
+        "paper, an oblique fold across it, directional light",
+        lambda: (OBLIQUE_FOLD, LedgerArt(), KEY_LIGHT)),
+    "ledger-oblique-fold-pointlight": (
+        "handwritten ledger, an oblique fold across it, near point light",
+        lambda: (OBLIQUE_FOLD, LedgerArt(seed=22), LAMP)),
+    "poster-oblique-fold": (
+        "poster, mostly dark navy, a high-contrast halftone photograph, an oblique fold "
+        "crossing the photograph's edge, directional light",
+        lambda: (FoldedSheet(folds=(230.0,), inclinations_deg=(0.0, 28.0), direction_deg=30.0),
+                 PosterArt(), KEY_LIGHT)),
+    "poster-oblique-fold-pointlight": (
+        "poster, mostly dark navy, a halftone photograph, an oblique fold, near point light",
+        lambda: (FoldedSheet(folds=(230.0,), inclinations_deg=(0.0, 28.0), direction_deg=30.0),
+                 PosterArt(seed=32), LAMP)),
 }
 
 FIG8_SCENES = ("checker-curl", "checker-folds", "checker-oblique-fold", "checker-cone",
@@ -92,8 +116,10 @@ FIG8_SCENES = ("checker-curl", "checker-folds", "checker-oblique-fold", "checker
 SHARP_FOLD_SCENES = ("map-folds", "photo-folds", "map-oblique-fold")
 SMOOTH_SHADING_SCENES = ("photo-curl-pointlight", "map-gentle-cone-pointlight")
 COVER_SCENES = ("cover-oblique-fold", "cover-curl-pointlight")  # content taken for shadow
+HARD_CONTENT_SCENES = ("ledger-oblique-fold", "ledger-oblique-fold-pointlight",
+                       "poster-oblique-fold", "poster-oblique-fold-pointlight")
 FIG9_SCENES = (*SHARP_FOLD_SCENES, "photo-cone", "map-curl", *SMOOTH_SHADING_SCENES,
-               *COVER_SCENES)
+               *COVER_SCENES, *HARD_CONTENT_SCENES)
 SCENE_NAMES = tuple(_CATALOGUE)
 
 

@@ -25,9 +25,9 @@ SMALL = (384, 256)
 
 
 def test_catalogue_groups() -> None:
-    assert len(SCENE_NAMES) == len(set(SCENE_NAMES)) == 15
+    assert len(SCENE_NAMES) == len(set(SCENE_NAMES)) == 19
     assert set(FIG8_SCENES) | set(FIG9_SCENES) == set(SCENE_NAMES)
-    assert len(FIG8_SCENES) == 6 and len(FIG9_SCENES) == 9
+    assert len(FIG8_SCENES) == 6 and len(FIG9_SCENES) == 13
     for name in FIG8_SCENES:
         scene = make_scene(name, SMALL)
         assert isinstance(scene.content, Checkerboard)
