@@ -38,7 +38,8 @@ from station.sweep.plan import describe, sweep_plan
 from station.sweep.run import RigClients, SweepRun
 
 PNG_MAGIC = b"\x89PNG"
-TRUTHS_WAIT_S = 30.0  # how long a sweep waits for a starting simulated rig's truths
+TRUTHS_WAIT_S = 120.0  # how long a sweep waits for a starting simulated rig's truths (a
+# full-size still takes a while to render on a busy machine)
 
 
 def _published(path: Path, clock: Callable[[], float], wait_s: float) -> Path:
