@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -127,3 +128,27 @@ def test_the_mesh_and_previews_of_a_real_restoration_are_in_the_bag(tmp_path: Pa
     assert pair.shape[0] == min(before.shape[0], cv2.imread(
         str(bag / "data" / "previews" / "restored.png")).shape[0]) and pair.shape[1] > pair.shape[0]
     bagit.Bag(str(bag)).validate()
+
+
+def test_a_page_the_still_cannot_tell_from_the_table_is_flagged_for_review(tmp_path: Path) -> None:
+    """The still shows nothing but grey (the page the table's colour): the page keeps the
+    cloud's outline, and report.json, the TIFF and bag-info say an archivist should look."""
+    from processing.pipeline import RestoreOptions
+    from sim.bundle import write_bundle
+    from station.restoration.restore_bundle import restore_bundle
+
+    bundle = write_bundle("checker-curl", tmp_path / "bundle", still_size=(384, 256))
+    grey = np.full((256, 384, 3), 90, np.uint8)
+    cv2.imwrite(str(bundle / "still.png"), grey)
+    restore_bundle(bundle, tmp_path / "restored", RestoreOptions(shading=False))
+    report = json.loads((tmp_path / "restored" / "report.json").read_text(encoding="utf-8"))
+    assert report["page_outline"]["source"] == "cloud"
+    assert [r.split(":")[0] for r in report["review"]] == ["page outline"]
+    with tifffile.TiffFile(tmp_path / "restored" / "restored.tif") as tif:
+        assert "Review: page outline: along" in tif.pages[0].tags["ImageDescription"].value
+    watch = tmp_path / "watch"
+    watch.mkdir()
+    info = (deliver(SCAN, bundle, tmp_path / "restored", watch) / "bag-info.txt").read_text(
+        encoding="utf-8")
+    assert "Review-Required: yes" in info
+    assert "Review-Reason: page outline: along" in info

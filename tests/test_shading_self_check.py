@@ -57,8 +57,9 @@ def test_refused_corrections_fall_back_to_the_edges_then_to_none(monkeypatch) ->
     assert not result.illumination_edges.any() and result.shading is None
 
 
-@pytest.mark.parametrize("scene", ["cover-oblique-fold", "cover-curl-pointlight"])
-def test_a_book_cover_with_a_large_dark_photograph_is_never_made_worse(scene, tmp_path) -> None:
+@pytest.mark.parametrize("scene", ["cover-oblique-fold", "cover-curl-pointlight",
+                                   "ledger-oblique-fold-pointlight", "poster-oblique-fold"])
+def test_content_the_lighting_model_can_take_for_shadow_is_never_made_worse(scene, tmp_path):
     """Content the lighting model can take for shadow (whole regions of deep black and burnt
     white): the restoration is at least as close to the unshaded page as its input was."""
     from bench.scene_bundles import make_bundle, read_rgb
