@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from scipy import ndimage, sparse
+from scipy.sparse.linalg import splu
 from scipy.spatial import cKDTree
 
 from processing.camera import Camera
@@ -370,13 +371,53 @@ def _near_nodes(
 
 
 def _extend_to_sparse_nodes(planes: np.ndarray) -> np.ndarray:
-    """Nodes with too few points for a fit (NaN, e.g. just outside a page corner) take the
-    plane of the nearest fitted node, so that pixels next to them blend valid planes."""
+    """Planes at the nodes with too few points for a fit (NaN). Where such nodes are enclosed
+    by fitted ones (dark ink the stripe fell off), the planes' coefficients are harmonic
+    across them (the discrete Laplace equation with the fitted nodes around as its boundary),
+    so the surface carried across the gap bends smoothly from side to side, without the
+    ridges that nearest-node planes would leave for the crease detector to find; the other
+    nodes (beyond the cloud's outline) take the plane of the nearest fitted node."""
     missing = ~np.isfinite(planes).all(axis=-1)
     if not missing.any() or missing.all():
         return planes
+    planes = planes.copy()
+    holes = _enclosed(missing)
+    if holes.any():
+        planes[holes] = _harmonic_fill(planes, holes)
+        missing &= ~holes
+    if not missing.any():
+        return planes
     _, (j, i) = ndimage.distance_transform_edt(missing, return_indices=True)
     return planes[j, i]
+
+
+def _enclosed(missing: np.ndarray) -> np.ndarray:
+    """The parts of ``missing`` (ny, nx) bool that do not reach the lattice's border."""
+    labels, _ = ndimage.label(missing)
+    border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+    return missing & ~np.isin(labels, border)
+
+
+def _harmonic_fill(values: np.ndarray, unknown: np.ndarray) -> np.ndarray:
+    """Values (k, c) at the ``unknown`` nodes (ny, nx) solving the 4-neighbour Laplace
+    equation, the known ``values`` (ny, nx, c) around them fixed (unknown nodes do not touch
+    the border)."""
+    index = np.full(unknown.shape, -1, np.int64)
+    j, i = np.nonzero(unknown)
+    index[j, i] = np.arange(len(j))
+    rows, cols, rhs = [], [], np.zeros((len(j), values.shape[-1]))
+    for dj, di in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+        nj, ni = j + dj, i + di
+        neighbour = index[nj, ni]
+        inner = neighbour >= 0
+        rows.append(np.flatnonzero(inner))
+        cols.append(neighbour[inner])
+        rhs[~inner] += values[nj[~inner], ni[~inner]]
+    laplace = sparse.csr_matrix(
+        (np.concatenate([np.full(len(j), 4.0), -np.ones(sum(len(r) for r in rows))]),
+         (np.concatenate([np.arange(len(j)), *rows]), np.concatenate([np.arange(len(j)), *cols]))),
+        shape=(len(j), len(j)))
+    return splu(laplace.tocsc()).solve(rhs)
 
 
 def _outline(pixels: np.ndarray, spacing_px: float, width: int, height: int) -> np.ndarray:

@@ -276,3 +276,25 @@ def test_with_the_still_the_surface_reaches_the_pages_own_outline():
     truth = plane_hit(camera, np.column_stack([xs, ys]).astype(float), PLANE_NORMAL,
                       PLANE_OFFSET)
     np.testing.assert_allclose(depth.xyz[ys, xs], truth, atol=0.02)
+
+
+def test_the_surface_carried_across_a_gap_in_a_curl_bends_with_it():
+    """No points on an 8 mm square of a page curled at 30 mm radius: the planes carried across
+    the gap are harmonic, so the depth there stays within 0.2 mm of the curl (nearest-node
+    planes leave 0.37 mm and a ridge down the middle)."""
+    camera = still_camera()
+    uv = grid_uv()
+    radius = 30.0
+
+    def curled(uv: np.ndarray) -> np.ndarray:
+        return np.column_stack([uv, 3.0 + (uv[:, 0] - 20.0) ** 2 / (2.0 * radius)])
+
+    gap = (np.abs(uv[:, 0] - 20.0) < 4.0) & (np.abs(uv[:, 1] - 15.0) < 4.0)
+    depth = build_depth_image(curled(uv[~gap]), None, camera)
+    xyz = depth.xyz[depth.mask]
+    near = (np.abs(xyz[:, 0] - 20.0) < 6.0) & (np.abs(xyz[:, 1] - 15.0) < 6.0)
+    error = np.abs(xyz[near, 2] - curled(xyz[near, :2])[:, 2])
+    across = (np.abs(xyz[near, 0] - 20.0) < 4.0) & (np.abs(xyz[near, 1] - 15.0) < 4.0)
+    assert across.sum() > 500  # the gap is surface, not a hole
+    assert error[across].max() < 0.2
+    assert error[~across].max() < 0.05
