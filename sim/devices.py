@@ -17,9 +17,12 @@ import dataclasses
 import json
 import logging
 import math
+import multiprocessing
 import os
 import threading
 from collections.abc import Callable
+from concurrent.futures import Future, ProcessPoolExecutor
+from typing import TypeVar
 
 import cv2
 import numpy as np
@@ -34,6 +37,7 @@ from station.runtime.config import SimConfig, StationConfig
 from station.runtime.home import RIG_FORMAT, SimulatedRigFiles
 
 log = logging.getLogger(__name__)
+T = TypeVar("T")
 RENDER_NICENESS = 10  # the simulated still and the truths are rendered at this lower priority
 RIG_WAIT_S = 30.0  # a simulated camera waits this long for the simulated unit to start
 PTU_LIMITS_DEG = ((-158.9, 158.9), (-46.6, 31.0))  # the emulated PTU-D46's pan and tilt travel
@@ -82,19 +86,30 @@ def _still_png(sim: SimConfig) -> bytes:
     return data.tobytes()
 
 
-def _in_background(work: Callable[[], object], name: str) -> threading.Thread:
-    """Run ``work`` in a thread of its own at RENDER_NICENESS, behind the processes starting
-    with it (Linux sets priorities per thread); an error is logged, and whoever waits for the
-    work's result finds it missing."""
-    def run() -> None:
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), RENDER_NICENESS)
-        try:
-            work()
-        except Exception:
-            log.exception("%s failed", name)
-    thread = threading.Thread(target=run, name=name, daemon=True)
-    thread.start()
-    return thread
+def _lower_priority() -> None:
+    os.nice(RENDER_NICENESS)
+
+
+def _in_background(work: Callable[..., T], *args: object) -> Future[T]:
+    """Run ``work(*args)`` in a process of its own at RENDER_NICENESS, behind the processes
+    starting with it. A process, not a thread: a lower-priority thread that holds the
+    interpreter's lock while the busy machine keeps it off the CPU would stall the emulated
+    devices' threads beside it (the unit's replies, the camera's), which must answer within
+    their protocols' timeouts whatever the load."""
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_lower_priority)
+    future = pool.submit(work, *args)
+    pool.shutdown(wait=False)  # the worker process ends once its one task is done
+    return future
+
+
+def _result(future: Future[T], name: str) -> T | None:
+    """The background work's result, or None (logged) if it failed."""
+    try:
+        return future.result()
+    except Exception:
+        log.exception("%s failed", name)
+        return None
 
 
 def still_transport(config: StationConfig) -> PtpTransport:
@@ -103,15 +118,13 @@ def still_transport(config: StationConfig) -> PtpTransport:
     from sim.ptp_camera import SimulatedPtpCamera
 
     sim = _sim(config)
-    rendered: list[bytes] = []
-
-    renderer = _in_background(lambda: rendered.append(_still_png(sim)), "still render")
+    renderer = _in_background(_still_png, sim)
 
     def picture() -> bytes:
-        renderer.join()
-        if not rendered:
+        rendered = _result(renderer, "still render")
+        if rendered is None:
             raise OSError("the simulated still image could not be rendered")
-        return rendered[0]
+        return rendered
     responder = SimulatedPtpCamera(picture, capture_latency_s=sim.still_latency_s,
                                    time_scale=sim.time_scale, image_size=tuple(sim.still_size))
     return responder.start()
@@ -170,8 +183,7 @@ def run_rig(config: StationConfig, rig: SimulatedRigFiles, stop: threading.Event
             with RigStateWriter(rig.ptu_state, emulator.state):
                 # Behind the drivers starting (a lower priority; the unit answers within
                 # milliseconds meanwhile); a sweep waits for them.
-                truths = _in_background(lambda: publish_truths(config, rig), "rig truths")
-                truths.join()
+                _result(_in_background(publish_truths, config, rig), "rig truths")
                 if ready is not None:
                     ready.set()
                 stop.wait()

@@ -4,4 +4,5 @@ import sys
 
 from station.cli.main import main
 
-sys.exit(main())
+if __name__ == "__main__":  # not when a spawned helper process imports this as its main module
+    sys.exit(main())
