@@ -29,20 +29,24 @@ from station.restoration.restore_bundle import restore_bundle
 
 TITLE = "Shading correction (paper Fig. 9): PSNR against the unshaded control, dB"
 DESCRIPTION = """\
-Nine scenes (three with sharp folds, two curved, two lit by a near lamp, and two book covers
-whose large black-and-white photograph a lighting model can take for shadow) are rendered at
-3072x2048 and restored with `station process --no-flatten`, shading correction alone in the
-still camera's pixel grid. The columns are the PSNR (dB, RGB, over the page's pixels) of the
-input and of the output against the unshaded control image that the simulator renders, raw and
-"gain-fit" (after one least-squares gain per channel, so that a global change of brightness
-does not count); "gain dB" is the gain-fitted improvement. Each scene runs twice: "full", the
-station's default, and "paper only" (`--no-smooth-shading`: the paper's edge zeroing, bleed
-correction and Poisson solve alone). "applied" is what the restoration used after checking
-itself (report.json's `shading.applied`): a correction that would make the page worse, or
-a lighting model that explains too little of the page, is not applied.
+Thirteen scenes (three with sharp folds, two curved, two lit by a near lamp, two book covers
+whose large black-and-white photograph a lighting model can take for shadow, and content the
+first scenes lack: a handwritten ledger with dense small text on stained, tinted paper and a
+poster that is mostly one dark colour with a high-contrast halftone, each folded obliquely
+across its content under a directional and under a near light) are rendered at 3072x2048 and
+restored with `station process --no-flatten`, shading correction alone in the still camera's
+pixel grid. The columns are the PSNR (dB, RGB, over the page's pixels) of the input and of the
+output against the unshaded control image that the simulator renders, raw and "gain-fit" (after
+one least-squares gain per channel, so that a global change of brightness does not count);
+"gain dB" is the gain-fitted improvement. Each scene runs twice: "full", the station's default,
+and "paper only" (`--no-smooth-shading`: the paper's edge zeroing, bleed correction and Poisson
+solve alone). "applied" is what the restoration used after checking itself (report.json's
+`shading.applied`): a correction that would make the page worse, or a lighting model that
+explains too little of the page, is not applied.
 
 Targets: on every sharp-fold scene at least the gains of the paper's own Fig. 9 cases (+3.0 and
-+5.2 dB), and +6 dB on the mean. "paper only" reproduces the paper's picture: a few dB on sharp
++5.2 dB), +6 dB on the mean, and never below 0 dB on any scene (a restoration must not make a
+page worse than its input). "paper only" reproduces the paper's picture: a few dB on sharp
 folds and nothing on smooth shading, which the paper's method cannot remove; the fitted smooth
 lighting model of the full correction removes it."""
 VARIANTS = {
