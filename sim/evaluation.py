@@ -143,6 +143,7 @@ def outline_accuracy(alpha: np.ndarray, ppi: float,
     minimum-area rectangle and centred between the output's median edges (so a clipped corner
     or a spike does not move it)."""
     px_per_mm = ppi / MM_PER_INCH
+    alpha = np.pad(alpha, max(alpha.shape) // 8)  # room for a true edge beyond the output's
     ys, xs = np.nonzero(alpha)
     _, _, angle = cv2.minAreaRect(np.column_stack([xs, ys]).astype(np.float32))
     skew = (angle + 45.0) % 90.0 - 45.0  # the output is upright: u along +x, turned by skew
