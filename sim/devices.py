@@ -35,6 +35,7 @@ from processing.errors import InputError
 from station.runtime.atomic_files import write_file_atomically
 from station.runtime.config import SimConfig, StationConfig
 from station.runtime.home import RIG_FORMAT, SimulatedRigFiles
+from station.runtime.parent_death import end_with_parent
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
@@ -86,18 +87,19 @@ def _still_png(sim: SimConfig) -> bytes:
     return data.tobytes()
 
 
-def _lower_priority() -> None:
+def _helper_setup() -> None:
+    end_with_parent()
     os.nice(RENDER_NICENESS)
 
 
 def _in_background(work: Callable[..., T], *args: object) -> Future[T]:
     """Run ``work(*args)`` in a process of its own at RENDER_NICENESS, behind the processes
-    starting with it. A process, not a thread: a lower-priority thread that holds the
-    interpreter's lock while the busy machine keeps it off the CPU would stall the emulated
-    devices' threads beside it (the unit's replies, the camera's), which must answer within
-    their protocols' timeouts whatever the load."""
+    starting with it, and killed should this process die first. A process, not a thread: a
+    lower-priority thread that holds the interpreter's lock while the busy machine keeps it
+    off the CPU would stall the emulated devices' threads beside it (the unit's replies,
+    the camera's), which must answer within their protocols' timeouts whatever the load."""
     pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_lower_priority)
+                               initializer=_helper_setup)
     future = pool.submit(work, *args)
     pool.shutdown(wait=False)  # the worker process ends once its one task is done
     return future

@@ -25,9 +25,22 @@ def end_with_supervisor(environ: Mapping[str, str] | None = None) -> None:
     supervisor = environ.get(SUPERVISOR_PID_VARIABLE)
     if not supervisor:
         return
-    libc = ctypes.CDLL(None, use_errno=True)
-    if libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) != 0:
-        raise OSError(ctypes.get_errno(), "prctl(PR_SET_PDEATHSIG) failed")
+    _signal_on_parent_death(signal.SIGTERM)
     if os.getppid() != int(supervisor):
         raise StationError(f"the supervisor (pid {supervisor}) that started this process has "
                            "gone; not starting")
+
+
+def end_with_parent() -> None:
+    """A helper process (a background render) is killed when the process that started it
+    dies, so that nothing it does outlives the device it works for (Linux)."""
+    parent = os.getppid()
+    _signal_on_parent_death(signal.SIGKILL)
+    if os.getppid() != parent:  # the parent died before the request was in place
+        os._exit(1)
+
+
+def _signal_on_parent_death(signum: int) -> None:
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(PR_SET_PDEATHSIG, signum, 0, 0, 0) != 0:
+        raise OSError(ctypes.get_errno(), "prctl(PR_SET_PDEATHSIG) failed")
