@@ -152,3 +152,26 @@ def test_a_page_the_still_cannot_tell_from_the_table_is_flagged_for_review(tmp_p
         encoding="utf-8")
     assert "Review-Required: yes" in info
     assert "Review-Reason: page outline: along" in info
+
+
+def test_a_bundle_with_a_jpeg_still_is_processed_and_delivered(tmp_path: Path) -> None:
+    """A real camera's native file is a JPEG: the bundle keeps it as still.jpg, and it is
+    restored and delivered like any other."""
+    from processing.pipeline import RestoreOptions
+    from sim.bundle import write_bundle
+    from station.restoration.restore_bundle import restore_bundle
+
+    bundle = write_bundle("checker-curl", tmp_path / "bundle", still_size=(384, 256))
+    png = cv2.imread(str(bundle / "still.png"))
+    (bundle / "still.png").unlink()
+    ok, jpeg = cv2.imencode(".jpg", png, [cv2.IMWRITE_JPEG_QUALITY, 95])
+    assert ok
+    (bundle / "still.jpg").write_bytes(jpeg.tobytes())
+    result = restore_bundle(bundle, tmp_path / "restored", RestoreOptions())
+    restored = tifffile.imread(result.restored)
+    assert restored.shape[2] == 4 and (restored[..., 3] > 0).mean() > 0.5
+    watch = tmp_path / "watch"
+    watch.mkdir()
+    bag = deliver(SCAN, bundle, tmp_path / "restored", watch)
+    assert (bag / "data" / "raw" / "still.jpg").read_bytes() == jpeg.tobytes()
+    bagit.Bag(str(bag)).validate()

@@ -14,7 +14,7 @@ import pytest
 import tifffile
 
 from processing.errors import InputError
-from station.formats.image_header import check_image_size, image_size
+from station.formats.image_header import check_image_size, image_size, image_suffix
 from station.formats.scan_bundle import read_rgb_image
 
 
@@ -65,3 +65,16 @@ def test_a_decompression_bomb_is_refused_before_decoding(tmp_path: Path) -> None
 def test_a_broken_header_is_a_one_line_error(data, problem) -> None:
     with pytest.raises(InputError, match=problem):
         check_image_size(data, "image")
+
+
+@pytest.mark.parametrize(("ext", "suffix"), [(".png", ".png"), (".jpg", ".jpg"),
+                                              (".tif", ".tif")])
+def test_a_cameras_file_keeps_its_real_type(ext, suffix) -> None:
+    ok, data = cv2.imencode(ext, np.zeros((8, 8, 3), np.uint8))
+    assert ok
+    assert image_suffix(data.tobytes(), "still") == suffix
+
+
+def test_a_file_that_is_no_image_is_refused_by_name() -> None:
+    with pytest.raises(InputError, match=r"the still camera's picture: is neither PNG, JPEG "):
+        image_suffix(b"GIF89a\x00\x00", "the still camera's picture")

@@ -85,3 +85,15 @@ def check_image_size(source: bytes | Path, name: str | Path,
     if size is not None and size[0] * size[1] > max_pixels:
         raise InputError(name, f"is {size[0]} x {size[1]} pixels, more than the "
                                f"{max_pixels:,} an image may have here")
+
+
+def image_suffix(data: bytes, name: str | Path) -> str:
+    """The file suffix of an image by its content: ``.png``, ``.jpg`` or ``.tif`` (a camera's
+    native file is kept under its real type); InputError naming ``name`` for anything else."""
+    if data.startswith(PNG_SIGNATURE):
+        return ".png"
+    if data.startswith(JPEG_START):
+        return ".jpg"
+    if data.startswith(TIFF_STARTS):
+        return ".tif"
+    raise InputError(name, f"is neither PNG, JPEG nor TIFF (it starts {data[:8].hex(' ')})")

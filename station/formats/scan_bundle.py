@@ -20,7 +20,7 @@ from station.formats.image_header import check_image_size
 
 SCAN_FORMAT = "scanstation-scan/1"
 SCAN_ID_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,127}")
-STILL_NAMES = ("still.tif", "still.tiff", "still.png")
+STILL_NAMES = ("still.tif", "still.tiff", "still.png", "still.jpg", "still.jpeg")
 
 
 @dataclass(frozen=True)
@@ -83,12 +83,14 @@ def load_still(bundle_dir: Path) -> tuple[Path, np.ndarray]:
         if path.exists():
             break
     else:
-        raise InputError(bundle_dir / "still.tif", "missing (neither still.tif nor still.png)")
+        raise InputError(bundle_dir / "still.tif",
+                         "missing (none of still.tif, still.png, still.jpg)")
     return path, read_rgb_image(path)
 
 
 def read_rgb_image(path: Path) -> np.ndarray:
-    """An 8 or 16 bit TIFF or PNG image as (H, W, 3) RGB; InputError naming ``path``."""
+    """An 8 or 16 bit TIFF or PNG image, or a JPEG, as (H, W, 3) RGB; InputError naming
+    ``path``."""
     path = Path(path)
     if not path.exists():
         raise InputError(path, "missing")

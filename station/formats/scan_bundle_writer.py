@@ -30,8 +30,8 @@ def write_scan_bundle(outdir: Path, scan: dict[str, Any], cameras: dict[str, Cam
                       still: bytes, still_suffix: str, points: np.ndarray,
                       colours: np.ndarray | None = None) -> Path:
     """Write the bundle directory ``outdir`` (which must not exist) and return it."""
-    if still_suffix not in (".png", ".tif"):
-        raise ValueError(f"still image must be .png or .tif, not {still_suffix}")
+    if still_suffix not in (".png", ".jpg", ".tif"):
+        raise ValueError(f"still image must be .png, .jpg or .tif, not {still_suffix}")
     with StagedFolder(Path(outdir)) as staging:
         (staging / "scan.json").write_text(json.dumps(scan, indent=2) + "\n")
         (staging / "calibration.json").write_text(

@@ -27,7 +27,7 @@ from processing.camera import Camera
 from processing.errors import InputError
 from processing.json_input import read_json_file
 from processing.point_colours import point_colours
-from station.formats.image_header import check_image_size
+from station.formats.image_header import check_image_size, image_suffix
 from station.formats.scan_bundle_writer import scan_document, write_scan_bundle
 from station.formats.sweep_recorder import SweepRecorder
 from station.runtime.config import StationConfig, SweepConfig, config_or_default
@@ -37,7 +37,6 @@ from station.runtime.waiting import wait_until
 from station.sweep.plan import describe, sweep_plan
 from station.sweep.run import RigClients, SweepRun
 
-PNG_MAGIC = b"\x89PNG"
 TRUTHS_WAIT_S = 120.0  # how long a sweep waits for a starting simulated rig's truths (a
 # full-size still takes a while to render on a busy machine)
 
@@ -154,7 +153,7 @@ def scan_to_bundle(config: StationConfig, home: StationHome, publisher: StatusPu
                     **result.stats.as_dict())
     points = result.smoothed
     colours = cloud_colours(points, cameras["still"], result.still)
-    suffix = ".png" if result.still.startswith(PNG_MAGIC) else ".tif"
+    suffix = image_suffix(result.still, "the still camera's picture")
     scan = scan_document(scan_id, title, source="sweep", mode=config.sweep.mode,
                          sweep=result.stats.as_dict(),
                          **{k: v for k, v in scan_fields.items() if v is not None})
