@@ -8,6 +8,7 @@ import argparse
 from station.cli.main import station_home
 from station.runtime.config import config_or_default
 from station.runtime.parent_death import end_with_supervisor
+from station.runtime.priority import yield_to_the_laser_chain
 from station.runtime.process_log import configure_process_log
 
 
@@ -21,6 +22,7 @@ def process_name(args: argparse.Namespace) -> str:
 def run(args: argparse.Namespace) -> int:
     home = station_home(args)
     configure_process_log(process_name(args))
+    yield_to_the_laser_chain(args.command, getattr(args, "kind", None))
     if args.command != "sim-rig":  # simulated hardware outlives the software, as a rig does
         end_with_supervisor()
     if args.command == "driver":

@@ -1,0 +1,36 @@
+"""CPU priority of the station's processes: the laser's safety chain before everything else.
+
+The laser must go off within 2 s of any fault, and that rests on a few light processes being
+scheduled promptly: the supervisor (which hears a driver fall silent and cuts the laser), the
+pan/tilt driver (which holds the laser's lease), the orchestrator (which ends a sweep whose
+devices fall silent) and the rig itself. The heavy ones yield to them: a worker's restoration
+runs ``WORKER_NICENESS`` lower, the cameras' drivers ``CAMERA_NICENESS`` lower (a simulated
+camera renders every frame). Raising a priority needs privileges; lowering one does not, so
+the order holds for any user, and on a busy machine the chain still runs first among the
+station's own processes.
+"""
+
+from __future__ import annotations
+
+import os
+
+WORKER_NICENESS = 10
+CAMERA_NICENESS = 4
+CAMERA_DRIVERS = ("video", "still")
+
+
+def process_niceness(command: str, driver_kind: str | None = None) -> int:
+    """How much lower than the supervisor the station process ``command`` (``driver`` of
+    ``driver_kind``, ``worker``, ...) runs."""
+    if command == "worker":
+        return WORKER_NICENESS
+    if command == "driver" and driver_kind in CAMERA_DRIVERS:
+        return CAMERA_NICENESS
+    return 0
+
+
+def yield_to_the_laser_chain(command: str, driver_kind: str | None = None) -> None:
+    """Lower this process's priority as ``process_niceness`` says."""
+    niceness = process_niceness(command, driver_kind)
+    if niceness:
+        os.nice(niceness)

@@ -1,0 +1,27 @@
+"""The laser's safety chain runs before the station's heavy processes (station.runtime.priority)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from station.runtime.priority import CAMERA_NICENESS, WORKER_NICENESS, process_niceness
+
+
+@pytest.mark.parametrize(("command", "kind", "niceness"), [
+    ("worker", None, WORKER_NICENESS), ("driver", "video", CAMERA_NICENESS),
+    ("driver", "still", CAMERA_NICENESS), ("driver", "pantilt", 0), ("orchestrator", None, 0),
+    ("sim-rig", None, 0), ("dispatcher", None, 0)])
+def test_only_the_heavy_processes_yield(command, kind, niceness) -> None:
+    assert process_niceness(command, kind) == niceness
+
+
+def test_a_worker_runs_lower_than_the_process_that_started_it() -> None:
+    code = ("import os; from station.runtime.priority import yield_to_the_laser_chain;"
+            "yield_to_the_laser_chain('worker'); print(os.nice(0))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True)
+    assert int(done.stdout) == min(19, os.nice(0) + WORKER_NICENESS)
