@@ -1,10 +1,15 @@
 """Driver for the FLIR (Directed Perception) pan/tilt unit that carries the line laser.
 
 It speaks the PTU ASCII command set (drivers.ptu_protocol; PTU-D46 User's Manual v2.14.0,
-Sec. 4) over a pyserial port. On connect it turns echo off (``ED``) and feedback terse
-(``FT``), selects immediate execution (``I``), switches the laser off and reads each axis's
+Sec. 4) over a pyserial port. On connect it first synchronises with the unit: it sends a bare
+delimiter and waits until the line has been quiet for ``SYNC_QUIET_S`` (a unit just powered
+prints its banner and runs its reset cycle, ``!T!T!P!P*``, which must not be taken for a
+reply), then drops what came. It turns echo off (``ED``) and feedback terse (``FT``), selects
+immediate execution (``I``), and only then switches the laser off, and reads each axis's
 resolution (``PR``/``TR``) and position limits (``PN``/``PX``/``TN``/``TX``). Replies are read
-as lines ended by CR or LF, with any echo of the command removed.
+as lines ended by CR or LF, with any echo of the command removed and the unit's asynchronous
+event markers (``!P``, ``!T``, ...; drivers.ptu_protocol) taken out wherever they fall and
+kept in ``events``.
 
 The laser is switched through the unit's auxiliary output (``AuxOutput``) or a separate serial
 relay (``SerialRelay``). ``close()`` switches it off before anything else, and ``__exit__``, a
@@ -21,12 +26,15 @@ import os
 import re
 import termios
 import time
+from collections import deque
 from dataclasses import dataclass
 
 import serial
 
 from drivers.errors import DeviceError
 from drivers.ptu_protocol import (
+    ASYNC_EVENTS,
+    DELIMITERS,
     Reply,
     degrees_to_positions,
     encode,
@@ -34,12 +42,15 @@ from drivers.ptu_protocol import (
     parse_reply,
     positions_to_degrees,
     reply_text,
+    split_async_events,
 )
 from processing.errors import InputError
 
 log = logging.getLogger(__name__)
 
 POLL_S = 0.05
+SYNC_QUIET_S = 0.3  # on connect, the line must be this quiet before the first command
+MAX_EVENTS = 64
 RELAY_BAUDRATE = 9600
 _LINE_END = re.compile(r"[\r\n]+")
 
@@ -164,16 +175,18 @@ class PanTiltUnit:
         self.motion_timeout = motion_timeout
         self._laser = laser
         self._buffer = ""
+        self.events: deque[tuple[float, str]] = deque(maxlen=MAX_EVENTS)  # (monotonic s, marker)
         self.link_lost: str | None = None  # why the serial link failed, once it has
         self._closed = False
         self._port: serial.Serial | None = None
         atexit.register(self.close)
         try:
             self._port = open_port(port, baudrate)
+            self._synchronise()
             self.command("ED")
-            self.laser(False)
             self.command("FT")
             self.command("I")
+            self.laser(False)
             self.pan = self._axis("pan", "P")
             self.tilt = self._axis("tilt", "T")
         except BaseException:
@@ -269,6 +282,39 @@ class PanTiltUnit:
             if self._port is not None:
                 self._port.close()
 
+    def _synchronise(self) -> None:
+        """Send a bare delimiter (ending any half-received command) and drop whatever the
+        unit sends until the line has been quiet for SYNC_QUIET_S (its banner, its reset
+        cycle), within ``motion_timeout``."""
+        assert self._port is not None
+        try:
+            self._port.write(DELIMITERS[0].encode("ascii"))
+            deadline = time.monotonic() + self.motion_timeout
+            quiet_since = time.monotonic()
+            while time.monotonic() - quiet_since < SYNC_QUIET_S:
+                if time.monotonic() > deadline:
+                    raise NoReplyError(self.path, "the unit never fell quiet after connecting")
+                data = self._port.read(self._port.in_waiting or 1)
+                if data:
+                    self._note_events(split_async_events(data.decode("latin-1"))[1])
+                    quiet_since = time.monotonic()
+            self._port.reset_input_buffer()
+        except (serial.SerialException, termios.error) as exc:
+            self.link_lost = f"{self.path}: serial link failed ({exc})"
+            raise DeviceError(self.path, f"serial link failed ({exc})") from exc
+
+    def _take(self, data: bytes) -> None:
+        """Received bytes into the line buffer, the asynchronous markers taken out."""
+        self._buffer, markers = split_async_events(self._buffer + data.decode("latin-1"))
+        self._note_events(markers)
+
+    def _note_events(self, markers: list[str]) -> None:
+        """Keep the unit's asynchronous events; a limit hit or a lost cable is logged."""
+        for marker in markers:
+            self.events.append((time.monotonic(), marker))
+            if marker[0] == "!":
+                log.warning("%s: the unit reports: %s", self.path, ASYNC_EVENTS[marker])
+
     def _axis(self, name: str, prefix: str) -> Axis:
         """Resolution and limits of one axis (``PR``/``PN``/``PX``, Sec. 4.3.3-4.3.4)."""
         resolution = float(self.command(prefix + "R").number)
@@ -288,8 +334,8 @@ class PanTiltUnit:
                 continue
             if time.monotonic() > deadline:
                 if port.in_waiting:  # a reply that has arrived by the deadline still counts
-                    self._buffer += port.read(port.in_waiting).decode("latin-1")
+                    self._take(port.read(port.in_waiting))
                     if _LINE_END.search(self._buffer):
                         continue
                 raise NoReplyError(self.path, f"no reply to {sent!r} within {wait:g} s")
-            self._buffer += port.read(port.in_waiting or 1).decode("latin-1")
+            self._take(port.read(port.in_waiting or 1))

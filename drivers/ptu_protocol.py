@@ -7,6 +7,12 @@ value; verbose, ``FV``: a sentence such as ``Current Pan position is 1000``), a 
 ``! <message>``. With echo on (``EE``) the command's own characters precede the reply on the
 line. Positions are counted in steps of the axis resolution, which ``PR``/``TR`` report in
 seconds of arc per position (Sec. 4.3.3).
+
+The unit also sends asynchronous event markers of two characters, without a line end, between
+or inside replies: ``!P`` and ``!T`` when the pan or tilt axis hits a limit (its reset cycle at
+power-on prints ``!T!T!P!P`` before its ``*``), ``!D`` for a cable disconnected, ``#P``/``#T``
+and ``$P``/``$T`` for position and speed triggers. An error reply is ``!`` and a space, so a
+marker is told from it by the letter that follows at once.
 """
 
 from __future__ import annotations
@@ -21,6 +27,10 @@ DELIMITERS = (" ", "\r")
 ARCSEC_PER_DEGREE = 3600.0
 _COMMAND = re.compile(r"[A-Za-z]+")
 _NUMBER = re.compile(r"(?<![\w.^])[-+]?\d+(?:\.\d+)?(?!\w|\.\d)")
+ASYNC_EVENTS = {"!P": "pan limit hit", "!T": "tilt limit hit", "!D": "cable disconnected",
+                "#P": "pan position trigger", "#T": "tilt position trigger",
+                "$P": "pan speed trigger", "$T": "tilt speed trigger"}
+_ASYNC_MARKER = re.compile("(?:" + "|".join(map(re.escape, ASYNC_EVENTS)) + ")(?![a-z])")
 
 
 class PtuError(StationError, RuntimeError):
@@ -64,6 +74,14 @@ def encode(command: str, value: int | None = None, delimiter: str = " ") -> byte
     if delimiter not in DELIMITERS:
         raise ValueError(f"PTU delimiter must be a space or CR, got {delimiter!r}")
     return (format_command(command, value) + delimiter).encode("ascii")
+
+
+def split_async_events(text: str) -> tuple[str, list[str]]:
+    """``text`` from the unit without its asynchronous event markers, and the markers found,
+    in order (module docstring). A marker is never followed by a lower-case letter (a verbose
+    sentence such as ``!Pan ...`` is left alone)."""
+    events = _ASYNC_MARKER.findall(text)
+    return (_ASYNC_MARKER.sub("", text), events) if events else (text, [])
 
 
 def reply_text(line: str, sent: str) -> str | None:

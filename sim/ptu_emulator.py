@@ -18,6 +18,9 @@ follows the PTU-D46 User's Manual (v2.14.0), Sec. 4:
   to it with symmetric trapezoidal acceleration (triangular when the move is short);
 - ``I`` immediate and ``S`` slaved execution; ``A`` answers only once both axes have stopped
   (and in slaved mode first starts the stored targets); ``H``/``HP``/``HT`` halt (4.3.6-4.3.8);
+- ``power_on()`` plays the unit being switched on while the host has its port open: a banner
+  line and the reset cycle's output, the axes' limit markers and a ``*`` without a line end
+  (``!T!T!P!P*``), before any command;
 - an auxiliary output switched by ``<aux_command>1``/``0`` and queried by ``<aux_command>``,
   and optionally a serial relay on a second pty (``relay_port``) switched by configured bytes;
   either one being on means the laser is on.
@@ -52,6 +55,9 @@ POLL_S = 0.05
 _ARGUMENT = re.compile(r"[+-]?\d+")
 
 Handler = Callable[[int | None], str]
+
+
+POWER_ON_OUTPUT = b"PTU-D46 emulator (sim.ptu_emulator), firmware 2.14.0\r\n!T!T!P!P*"
 
 
 @dataclass(frozen=True)
@@ -222,6 +228,10 @@ class PtuEmulator:
                 laser_on=self._aux_on or self._relay_on,
                 moving=t < max(pan.finish(), tilt.finish()),
             )
+
+    def power_on(self) -> None:
+        """Send what the unit sends when it is switched on: its banner and reset cycle."""
+        self._write(POWER_ON_OUTPUT)
 
     def close(self) -> None:
         """Stop serving and close the pseudo-terminals."""

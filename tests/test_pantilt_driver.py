@@ -223,3 +223,22 @@ def test_a_silent_device_is_an_error_naming_its_path():
     finally:
         os.close(slave)
         os.close(master)
+
+
+def test_a_unit_switched_on_as_the_driver_connects_is_synchronised_first(clock, monkeypatch):
+    """The emulated unit is switched on just as its port is opened, and prints its banner and
+    reset cycle, as the real one does: the driver drops them (keeping the limit markers as
+    events) and connects."""
+    import drivers.pantilt as pantilt
+
+    real_open = pantilt.open_port
+    with PtuEmulator(time_scale=TIME_SCALE, clock=clock, sleep=clock.sleep) as emu:
+        def open_and_power_on(path, baudrate):
+            port = real_open(path, baudrate)
+            emu.power_on()
+            return port
+        monkeypatch.setattr(pantilt, "open_port", open_and_power_on)
+        with PanTiltUnit(emu.port, timeout=REPLY_TIMEOUT_S) as ptu:
+            assert [marker for _, marker in ptu.events] == ["!T", "!T", "!P", "!P"]
+            assert ptu.pan.resolution == pytest.approx(185.1428)
+            assert not emu.state().laser_on

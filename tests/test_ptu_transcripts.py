@@ -1,0 +1,128 @@
+"""The pan/tilt driver against byte-for-byte exchanges with a unit, through a scripted port that
+knows nothing of the project's emulator: a unit just powered (banner, reset cycle, echo on), an
+asynchronous limit marker glued onto a reply, and an error reply."""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+
+import pytest
+
+import drivers.pantilt as pantilt
+from drivers.pantilt import PanTiltUnit, SerialRelay
+from drivers.ptu_protocol import PtuError, split_async_events
+
+RELAY_ON, RELAY_OFF = b"\xa0\x01\x01\xa2", b"\xa0\x01\x00\xa1"
+# What a PTU-D46 prints when it is switched on, before any command: a banner, then its reset
+# cycle, which runs each axis to its limits (the limit markers) and ends with "*".
+POWER_ON = b"PTU-D46 Pan-Tilt Controller v2.14.0\r\n!T!T!P!P*"
+# The connect sequence, each command as the driver sends it and the unit's answer: echo is on
+# until ED has been executed, feedback terse from FT on.
+CONNECT = [
+    (b" ", b""),  # a bare delimiter: nothing to execute
+    (b"ED ", b"ED *\r\n"),
+    (b"FT ", b"*\r\n"),
+    (b"I ", b"*\r\n"),
+    (b"PR ", b"* 185.1428\r\n"),
+    (b"PN ", b"* -3090\r\n"),
+    (b"PX ", b"* 3090\r\n"),
+    (b"TR ", b"* 185.1428\r\n"),
+    (b"TN ", b"* -907\r\n"),
+    (b"TX ", b"* 604\r\n"),
+]
+
+
+class ScriptedPort:
+    """A serial port that plays a unit from a transcript: ``unsolicited`` bytes are waiting
+    when it opens, and each expected write is answered with its reply."""
+
+    def __init__(self, unsolicited: bytes, script: list[tuple[bytes, bytes]]) -> None:
+        self.incoming: deque[int] = deque(unsolicited)
+        self.script = deque(script)
+        self.written = b""
+        self.pending = b""
+        self.is_open = True
+
+    @property
+    def in_waiting(self) -> int:
+        return len(self.incoming)
+
+    def write(self, data: bytes) -> int:
+        self.written += data
+        self.pending += data
+        while self.script and self.pending.startswith(self.script[0][0]):
+            expected, reply = self.script.popleft()
+            self.pending = self.pending[len(expected):]
+            self.incoming.extend(reply)
+        return len(data)
+
+    def read(self, size: int = 1) -> bytes:
+        if not self.incoming:
+            time.sleep(0.002)  # as a port's read timeout would
+            return b""
+        return bytes(self.incoming.popleft() for _ in range(min(size, len(self.incoming))))
+
+    def reset_input_buffer(self) -> None:
+        self.incoming.clear()
+
+    def flush(self) -> None:
+        pass
+
+    def close(self) -> None:
+        self.is_open = False
+
+
+class RelayPort(ScriptedPort):
+    def __init__(self) -> None:
+        super().__init__(b"", [])
+
+
+@pytest.fixture
+def ports(monkeypatch):
+    """The unit's scripted port (set ``ports["unit"]`` first) and the laser relay's."""
+    opened: dict[str, ScriptedPort] = {"relay": RelayPort()}
+    monkeypatch.setattr(pantilt, "open_port", lambda path, baudrate: opened[path])
+    return opened
+
+
+def connected(ports, script: list[tuple[bytes, bytes]]) -> PanTiltUnit:
+    ports["unit"] = ScriptedPort(POWER_ON, CONNECT + script)
+    return PanTiltUnit("unit", timeout=2.0,
+                       laser=SerialRelay("relay", RELAY_ON, RELAY_OFF))
+
+
+def test_a_unit_just_powered_is_synchronised_and_read_at_full_resolution(ports) -> None:
+    with connected(ports, []) as unit:
+        assert ports["unit"].written == b"".join(sent for sent, _ in CONNECT)
+        assert unit.pan.resolution == pytest.approx(185.1428)
+        assert (unit.pan.minimum, unit.pan.maximum) == (-3090, 3090)
+        assert (unit.tilt.minimum, unit.tilt.maximum) == (-907, 604)
+        assert [marker for _, marker in unit.events] == ["!T", "!T", "!P", "!P"]
+        assert ports["relay"].written == RELAY_OFF  # the laser off once the unit is in order
+    assert ports["relay"].written == RELAY_OFF * 2  # and again on close
+
+
+def test_a_limit_marker_glued_onto_a_reply_is_an_event_not_an_error(ports) -> None:
+    with connected(ports, [(b"PP ", b"!P* 3090\r\n"), (b"TP ", b"* 12\r\n")]) as unit:
+        pan, tilt = unit.position()
+        assert pan == pytest.approx(3090 * 185.1428 / 3600.0)
+        assert tilt == pytest.approx(12 * 185.1428 / 3600.0)
+        assert [marker for _, marker in unit.events][-1] == "!P"
+
+
+def test_an_error_reply_names_the_command_and_the_units_message(ports) -> None:
+    unit = connected(ports, [(b"PP3100 ", b"! Illegal position argument\r\n")])
+    with unit, pytest.raises(PtuError, match=r"'PP3100': Illegal position argument"):
+        unit.command("PP", 3100)
+
+
+@pytest.mark.parametrize(("received", "text", "markers"), [
+    ("!T!T!P!P*", "*", ["!T", "!T", "!P", "!P"]),
+    ("* 1000!T\r\n", "* 1000\r\n", ["!T"]),
+    ("! Illegal command", "! Illegal command", []),
+    ("!Pan position is 5", "!Pan position is 5", []),
+    ("$P#T!D*", "*", ["$P", "#T", "!D"]),
+])
+def test_asynchronous_markers_are_told_from_replies(received, text, markers) -> None:
+    assert split_async_events(received) == (text, markers)
