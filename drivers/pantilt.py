@@ -6,7 +6,8 @@ delimiter and waits until the line has been quiet for ``SYNC_QUIET_S`` (a unit j
 prints its banner and runs its reset cycle, ``!T!T!P!P*``, which must not be taken for a
 reply), then drops what came. It turns echo off (``ED``) and feedback terse (``FT``), selects
 immediate execution (``I``), and only then switches the laser off, and reads each axis's
-resolution (``PR``/``TR``) and position limits (``PN``/``PX``/``TN``/``TX``). Replies are read
+resolution (``PR``/``TR``), position limits (``PN``/``PX``/``TN``/``TX``) and speed bounds
+(``PL``/``PU``/``TL``/``TU``). Replies are read
 as lines ended by CR or LF, with any echo of the command removed and the unit's asynchronous
 event markers (``!P``, ``!T``, ...; drivers.ptu_protocol) taken out wherever they fall and
 kept in ``events``.
@@ -119,12 +120,33 @@ class SerialRelay:
 
 @dataclass(frozen=True)
 class Axis:
-    """One axis as the unit reports it: arc-seconds per position and position limits."""
+    """One axis as the unit reports it: arc-seconds per position, position limits and the
+    speed bounds (positions/s) that a commanded speed must keep to (Sec. 4.4.6)."""
 
     name: str
     resolution: float
     minimum: int
     maximum: int
+    lowest_speed: int
+    highest_speed: int
+
+    @property
+    def speed_limits_deg_s(self) -> tuple[float, float]:
+        """The speed bounds in degrees per second."""
+        return (positions_to_degrees(self.lowest_speed, self.resolution),
+                positions_to_degrees(self.highest_speed, self.resolution))
+
+    def speed(self, degrees_s: float) -> int:
+        """Positions/s for a speed in degrees/s; one outside the unit's bounds is an
+        InputError that names them (the unit would refuse it)."""
+        positions = degrees_to_positions(degrees_s, self.resolution)
+        if not self.lowest_speed <= positions <= self.highest_speed:
+            low, high = self.speed_limits_deg_s
+            raise InputError(f"{self.name} axis",
+                             f"speed {degrees_s:.4g}°/s ({positions} positions/s) is outside the"
+                             f" unit's {low:.4g} .. {high:.4g}°/s ({self.lowest_speed} .."
+                             f" {self.highest_speed} positions/s)")
+        return positions
 
     @property
     def limits_deg(self) -> tuple[float, float]:
@@ -246,9 +268,11 @@ class PanTiltUnit:
             self.await_motion()
 
     def set_speed(self, pan_deg_s: float, tilt_deg_s: float) -> None:
-        """Set both axes' speeds (``PS``/``TS``, Sec. 4.4.2); the unit enforces its bounds."""
-        self.command("PS", degrees_to_positions(pan_deg_s, self.pan.resolution))
-        self.command("TS", degrees_to_positions(tilt_deg_s, self.tilt.resolution))
+        """Set both axes' speeds (``PS``/``TS``, Sec. 4.4.2), each within the speed bounds the
+        unit reported (else an InputError, and nothing is sent)."""
+        pan, tilt = self.pan.speed(pan_deg_s), self.tilt.speed(tilt_deg_s)
+        self.command("PS", pan)
+        self.command("TS", tilt)
 
     def await_motion(self) -> None:
         """Block until both axes have stopped (``A``, Sec. 4.3.6-4.3.8)."""
@@ -316,11 +340,14 @@ class PanTiltUnit:
                 log.warning("%s: the unit reports: %s", self.path, ASYNC_EVENTS[marker])
 
     def _axis(self, name: str, prefix: str) -> Axis:
-        """Resolution and limits of one axis (``PR``/``PN``/``PX``, Sec. 4.3.3-4.3.4)."""
+        """Resolution, position limits and speed bounds of one axis (``PR``/``PN``/``PX``/
+        ``PL``/``PU``, Sec. 4.3.3-4.3.4, 4.4.6)."""
         resolution = float(self.command(prefix + "R").number)
         minimum = int(self.command(prefix + "N").number)
         maximum = int(self.command(prefix + "X").number)
-        return Axis(name, resolution, minimum, maximum)
+        lowest = int(self.command(prefix + "L").number)
+        highest = int(self.command(prefix + "U").number)
+        return Axis(name, resolution, minimum, maximum, lowest, highest)
 
     def _read_line(self, port: serial.Serial, sent: str, deadline: float, wait: float) -> str:
         """The next non-empty line from the unit, ended by CR or LF."""

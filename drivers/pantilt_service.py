@@ -71,7 +71,9 @@ class PanTiltDevice:
 
     def limits(self) -> dict[str, Any]:
         return {"pan_deg": list(self.unit.pan.limits_deg),
-                "tilt_deg": list(self.unit.tilt.limits_deg)}
+                "tilt_deg": list(self.unit.tilt.limits_deg),
+                "pan_speed_deg_s": list(self.unit.pan.speed_limits_deg_s),
+                "tilt_speed_deg_s": list(self.unit.tilt.speed_limits_deg_s)}
 
     def laser(self, on: bool, lease_s: float | None = None, lease: int | None = None,
               sent_at: float | None = None) -> dict[str, Any]:

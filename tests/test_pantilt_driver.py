@@ -80,8 +80,15 @@ def test_the_unit_enforces_its_own_limits_and_speed_bounds(unit):
         unit.command("TP", 700)
     assert caught.value.message == "Maximum allowable Tilt position is 604"
     with pytest.raises(PtuError, match="Pan speed cannot exceed 2902 positions/sec"):
-        unit.set_speed(1000.0, 10.0)
+        unit.command("PS", 19444)
     with pytest.raises(PtuError, match="cannot be less than 31"):
+        unit.command("TS", 2)
+    # the driver knows the bounds it read (PL/PU, TL/TU) and sends nothing outside them
+    assert unit.pan.speed_limits_deg_s == pytest.approx((31 * 185.1428 / 3600,
+                                                          2902 * 185.1428 / 3600))
+    with pytest.raises(InputError, match="pan axis: speed 1000°/s"):
+        unit.set_speed(1000.0, 10.0)
+    with pytest.raises(InputError, match=r"tilt axis: speed 0\.1°/s"):
         unit.set_speed(10.0, 0.1)
 
 

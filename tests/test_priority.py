@@ -8,7 +8,12 @@ import sys
 
 import pytest
 
-from station.runtime.priority import CAMERA_NICENESS, WORKER_NICENESS, process_niceness
+from station.runtime.priority import (
+    CAMERA_NICENESS,
+    WORKER_NICENESS,
+    needs_own_session,
+    process_niceness,
+)
 
 
 @pytest.mark.parametrize(("command", "kind", "niceness"), [
@@ -25,3 +30,9 @@ def test_a_worker_runs_lower_than_the_process_that_started_it() -> None:
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=True)
     assert int(done.stdout) == min(19, os.nice(0) + WORKER_NICENESS)
+
+
+def test_the_latency_critical_processes_start_in_sessions_of_their_own() -> None:
+    assert needs_own_session("driver-pantilt") and needs_own_session("sim-rig")
+    assert not any(needs_own_session(name) for name in (
+        "driver-left", "driver-still", "orchestrator", "worker-1", "supervisor"))

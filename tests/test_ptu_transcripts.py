@@ -12,6 +12,7 @@ import pytest
 import drivers.pantilt as pantilt
 from drivers.pantilt import PanTiltUnit, SerialRelay
 from drivers.ptu_protocol import PtuError, split_async_events
+from processing.errors import InputError
 
 RELAY_ON, RELAY_OFF = b"\xa0\x01\x01\xa2", b"\xa0\x01\x00\xa1"
 # What a PTU-D46 prints when it is switched on, before any command: a banner, then its reset
@@ -27,9 +28,13 @@ CONNECT = [
     (b"PR ", b"* 185.1428\r\n"),
     (b"PN ", b"* -3090\r\n"),
     (b"PX ", b"* 3090\r\n"),
+    (b"PL ", b"* 31\r\n"),
+    (b"PU ", b"* 2902\r\n"),
     (b"TR ", b"* 185.1428\r\n"),
     (b"TN ", b"* -907\r\n"),
     (b"TX ", b"* 604\r\n"),
+    (b"TL ", b"* 31\r\n"),
+    (b"TU ", b"* 2902\r\n"),
 ]
 
 
@@ -126,3 +131,14 @@ def test_an_error_reply_names_the_command_and_the_units_message(ports) -> None:
 ])
 def test_asynchronous_markers_are_told_from_replies(received, text, markers) -> None:
     assert split_async_events(received) == (text, markers)
+
+
+def test_a_speed_below_the_units_lowest_is_refused_before_it_is_sent(ports) -> None:
+    """24 positions/s at 185.1428 arc-seconds a position, below the unit's 31: refused by
+    name, with nothing sent (the unit would answer with an error mid-sweep)."""
+    with connected(ports, []) as unit:
+        sent = ports["unit"].written
+        with pytest.raises(InputError, match=r"tilt axis: speed 1\.234°/s \(24 positions/s\) is "
+                                             r"outside the unit's 1\.594 \.\. 149\.2°/s"):
+            unit.set_speed(10.0, 24 * 185.1428 / 3600.0)
+        assert ports["unit"].written == sent

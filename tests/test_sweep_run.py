@@ -96,6 +96,26 @@ def test_a_failing_step_still_switches_the_laser_off(rig) -> None:
     assert [op for op, _ in rig.cameras["left"].calls] == ["start", "stop"]
 
 
+class BoundedUnit(FakeDriver):
+    """A pan/tilt driver whose unit reports speed bounds, as a PTU-D46 at full resolution."""
+
+    def call(self, op: str, timeout_s: float | None = None, **args):
+        reply, payload = super().call(op, timeout_s, **args)
+        if op == "limits":
+            reply.result.update(pan_speed_deg_s=[1.594, 149.2], tilt_speed_deg_s=[1.594, 149.2])
+        return reply, payload
+
+
+def test_a_speed_the_unit_cannot_take_fails_the_sweep_before_anything_moves(rig) -> None:
+    rig.pantilt = BoundedUnit()
+    run = SweepRun(rig, video_cameras(), 30.0)
+    with pytest.raises(SweepError, match=r"tilt speed 1\.234°/s is outside the unit's 1\.594 "):
+        run.execute([Laser(False), Speed(10.0, 1.234), Move(0.0, 5.0), Laser(True),
+                     CaptureStill()])
+    assert [op for op, _ in rig.pantilt.calls] == ["limits", "laser"]  # then only laser off
+    assert lasers(rig.pantilt) == [False]
+
+
 def test_an_abort_or_a_silent_driver_ends_the_sweep_with_the_laser_off(rig) -> None:
     run = SweepRun(rig, video_cameras(), 30.0)
     run.abort.set()

@@ -24,6 +24,7 @@ from processing.errors import StationError
 from station.runtime.config import StationConfig
 from station.runtime.home import DRIVERS, StationHome
 from station.runtime.parent_death import SUPERVISOR_PID_VARIABLE
+from station.runtime.priority import needs_own_session
 from station.runtime.privacy import open_private_log, private_folder
 from station.runtime.process_log import LOG_FILE_VARIABLE
 from station.runtime.sockets import PeerTimeoutError, RequestClient, StatusMonitor
@@ -59,13 +60,15 @@ def station_process(home: StationHome, config: Path | None, *command: str) -> su
     being the process name (``driver-left``, ``worker-1``, ...): its standard error goes there,
     and a long-running process's log lines too, rotated by size (station.runtime.process_log).
     A long-running one also ends when this process dies (station.runtime.parent_death)."""
-    log = log_path(home, _process_name(command))
+    name = _process_name(command)
+    log = log_path(home, name)
     private_folder(log.parent)
     options = () if config is None else ("--config", str(config))
     with open_private_log(log) as stderr:
         process = subprocess.Popen([sys.executable, "-m", "station.cli", "--home",
                                     str(home.root), *command, *options],
                                    stdout=subprocess.DEVNULL, stderr=stderr,
+                                   start_new_session=needs_own_session(name),
                                    env={**os.environ, LOG_FILE_VARIABLE: str(log),
                                         SUPERVISOR_PID_VARIABLE: str(os.getpid())})
     process.log = log  # type: ignore[attr-defined]

@@ -8,12 +8,20 @@ runs ``WORKER_NICENESS`` lower, the cameras' drivers ``CAMERA_NICENESS`` lower (
 camera renders every frame). Raising a priority needs privileges; lowering one does not, so
 the order holds for any user, and on a busy machine the chain still runs first among the
 station's own processes.
+
+Against other work on the machine, niceness does not help where the kernel groups processes
+by session for scheduling (Linux autogroups: each session gets an equal share, and niceness
+only orders processes within one). So the light processes that must answer within a deadline
+whatever else runs, the pan/tilt driver and the simulated rig (hardware, which has a CPU of
+its own), each start in a session of their own (``OWN_SESSION``): a session that is mostly
+idle is scheduled at once when it wakes.
 """
 
 from __future__ import annotations
 
 import os
 
+OWN_SESSION = ("driver-pantilt", "sim-rig")
 WORKER_NICENESS = 10
 CAMERA_NICENESS = 4
 CAMERA_DRIVERS = ("video", "still")
@@ -34,3 +42,8 @@ def yield_to_the_laser_chain(command: str, driver_kind: str | None = None) -> No
     niceness = process_niceness(command, driver_kind)
     if niceness:
         os.nice(niceness)
+
+
+def needs_own_session(process_name: str) -> bool:
+    """Whether the station process ``process_name`` starts in a session of its own."""
+    return process_name in OWN_SESSION

@@ -229,7 +229,9 @@ class SweepRun:
         intake = _Intake(self.fps)
         still: tuple[bytes, str] | None = None
         self._started = time.monotonic()
+        plan = list(plan)
         try:
+            self._check_speeds(plan)  # before anything moves or the laser goes on
             for name in SIDES:
                 self.rig.cameras[name].call("start")
             for step in plan:
@@ -254,6 +256,22 @@ class SweepRun:
         stats.seconds = time.monotonic() - self._started
         points, weights, smoothed = self._smoother.finish()
         return SweepResult(StripeCloud(points, weights), smoothed, still[0], still[1], stats)
+
+    def _check_speeds(self, plan: list[Step]) -> None:
+        """A SweepError if a speed of the plan lies outside the bounds the unit reported
+        (``limits``; the unit would refuse it mid-sweep)."""
+        reply, _ = self.rig.pantilt.call("limits")
+        for step in plan:
+            if not isinstance(step, Speed):
+                continue
+            for axis, value in (("pan", step.pan_deg_s), ("tilt", step.tilt_deg_s)):
+                bounds = reply.result.get(f"{axis}_speed_deg_s")
+                if bounds is not None and not bounds[0] <= value <= bounds[1]:
+                    raise SweepError(
+                        f"the plan's {axis} speed {value:.4g}°/s is outside the unit's"
+                        f" {bounds[0]:.4g} .. {bounds[1]:.4g}°/s: change sweep.stripes or"
+                        " sweep.fps (a slower sweep needs more stripes per second), or sweep"
+                        " step by step (sweep.mode = \"step\")")
 
     def _check(self, stats: SweepStats) -> None:
         if self.abort.is_set():
