@@ -15,6 +15,10 @@ and differs from the table's by more than ``CONTRAST_SIGMAS`` noise sigmas and a
 cloud's region once every enclosed hole is filled (dark content where the stripe was lost is
 page, not a hole, and so is a dark rule that runs round the page inside its margin).
 
+Where the cloud covers the whole view (a real table shows the laser stripe too, so the cloud
+goes on across it), the table is what the still shows along its border, and the page the
+largest region unlike it, joined and filled the same way.
+
 The outline is checked before it is used. Where the page could not be told from the table
 along more than ``MAX_UNSEEN_EDGE_SHARE`` of the outline (the outline there is only the band's
 inner or outer limit: content the table's colour at the edge, a shadow on the table, no table
@@ -35,6 +39,7 @@ MIN_CONTRAST = 0.04  # ... and at least this far (RGB in [0, 1], Euclidean)
 SIGMA_BANDS = 3.0  # the local table and page colours average over this many band widths
 MIN_TABLE_SHARE = 0.02  # fewer table pixels than this share of the image: no table in view
 MIN_BAND_PX = 2.0
+MIN_PAGE_SHARE = 0.05  # a page found on a scanned table covers at least this share of the view
 MAX_UNSEEN_EDGE_SHARE = 0.05
 MIN_NOISE = 1.0 / 255.0
 
@@ -61,22 +66,16 @@ def page_outline(still: np.ndarray, surface: np.ndarray, band_px: float) -> Page
     either side of its outline (module docstring)."""
     if not surface.any():
         return PageOutline(surface, "cloud", "the cloud covers no pixel of the still")
+    rgb = _unit_rgb(still)
     reach = max(float(band_px), MIN_BAND_PX)
     outside = _beyond(surface, reach)
     while outside.sum() < MIN_TABLE_SHARE * outside.size and reach > MIN_BAND_PX:
         reach = max(reach / 2.0, MIN_BAND_PX)  # a page that nearly fills the view
         outside = _beyond(surface, reach)
     if outside.sum() < MIN_TABLE_SHARE * outside.size:
-        return PageOutline(surface, "cloud", "no table is in view around the page")
-    rgb = _unit_rgb(still)
+        return _page_on_a_scanned_table(rgb, surface, reach)
     inner = _beyond(~surface, reach)
-    table, noise = _local_colour(rgb, outside, reach)
-    paper, _ = _local_colour(rgb, inner, reach)
-    contrast = np.linalg.norm(rgb - table, axis=-1)
-    nearer_page = contrast > np.linalg.norm(rgb - paper, axis=-1)
-    differs = (contrast > max(CONTRAST_SIGMAS * noise, MIN_CONTRAST)) & nearer_page & ~outside
-    differs = cv2.morphologyEx(differs.astype(np.uint8), cv2.MORPH_OPEN,
-                               np.ones((3, 3), np.uint8)).astype(bool)
+    differs = _unlike_the_table(rgb, outside, inner, reach)
     page = _joined_to(ndimage.binary_fill_holes(differs | inner), inner)
     unseen = _unseen_edge_share(page, differs, outside)
     if unseen > MAX_UNSEEN_EDGE_SHARE:
@@ -84,6 +83,53 @@ def page_outline(still: np.ndarray, surface: np.ndarray, band_px: float) -> Page
                            f"along {100 * unseen:.0f}% of the outline the page could not be told"
                            " from the table in the still; the cloud's outline is kept")
     return PageOutline(page, "still")
+
+
+def _page_on_a_scanned_table(rgb: np.ndarray, surface: np.ndarray,
+                             reach: float) -> PageOutline:
+    """The page where the cloud covers the whole view (a table that shows the laser too): the
+    table is what the still shows along its border, the page the largest region unlike it,
+    found twice (the second time half-way up the edge, against the page's colour inside
+    it); the cloud's outline is kept when that region runs into the border or is small."""
+    ring = ~_beyond(_border(rgb.shape[:2]), reach)
+    first = _largest(ndimage.binary_fill_holes(_unlike_the_table(rgb, ring, None, reach)))
+    inner = _beyond(~first, reach)
+    if inner.sum() < MIN_PAGE_SHARE * inner.size:
+        return PageOutline(surface, "cloud", "no table is in view around the page")
+    differs = _unlike_the_table(rgb, ring, inner, reach)
+    page = _joined_to(ndimage.binary_fill_holes(differs | inner), inner)
+    if _unseen_edge_share(page, differs, ring) > MAX_UNSEEN_EDGE_SHARE:
+        return PageOutline(surface, "cloud", "the page runs out of the view or into a table of"
+                                             " its own colour; the cloud's outline is kept")
+    return PageOutline(page, "still")
+
+
+def _unlike_the_table(rgb: np.ndarray, table: np.ndarray, paper: np.ndarray | None,
+                      reach: float) -> np.ndarray:
+    """Pixels off ``table`` whose colour stands clear of the table's there, and (given where
+    the ``paper`` is) is nearer the paper's than the table's; specks removed."""
+    table_colour, noise = _local_colour(rgb, table, reach)
+    contrast = np.linalg.norm(rgb - table_colour, axis=-1)
+    differs = (contrast > max(CONTRAST_SIGMAS * noise, MIN_CONTRAST)) & ~table
+    if paper is not None:
+        paper_colour, _ = _local_colour(rgb, paper, reach)
+        differs &= contrast > np.linalg.norm(rgb - paper_colour, axis=-1)
+    return cv2.morphologyEx(differs.astype(np.uint8), cv2.MORPH_OPEN,
+                            np.ones((3, 3), np.uint8)).astype(bool)
+
+
+def _border(shape: tuple[int, int]) -> np.ndarray:
+    edge = np.zeros(shape, bool)
+    edge[0, :] = edge[-1, :] = edge[:, 0] = edge[:, -1] = True
+    return edge
+
+
+def _largest(region: np.ndarray) -> np.ndarray:
+    labels, count = ndimage.label(region)
+    if count == 0:
+        return region
+    sizes = np.bincount(labels.ravel())[1:]
+    return labels == 1 + int(np.argmax(sizes))
 
 
 def _unit_rgb(still: np.ndarray) -> np.ndarray:

@@ -114,12 +114,25 @@ def test_a_page_the_colour_of_the_table_keeps_the_clouds_outline_and_says_why():
     assert outline.as_dict() == {"source": "cloud", "note": outline.note}
 
 
+@pytest.mark.parametrize("lamp", [False, True])
+def test_a_cloud_that_goes_on_across_the_table_still_gives_the_pages_outline(lamp):
+    """A table that shows the laser too: the cloud covers the whole view, and the page is told
+    from the table by what the still shows along its border."""
+    still, truth = drawn_page(lamp=lamp)
+    outline = page_outline(still, np.ones(SIZE, bool), BAND_PX)
+    assert outline.source == "still", outline.note
+    assert (outline.mask & truth).sum() >= 0.995 * truth.sum()
+    assert (outline.mask & ~truth).sum() <= 0.005 * truth.sum()
+    assert np.percentile(outline_error_px(outline.mask, truth), 95) <= 1.0
+
+
 def test_a_page_that_fills_the_view_keeps_the_clouds_outline():
     still, _ = drawn_page()
+    close_up = cv2.resize(still[60:180, 80:240], (SIZE[1], SIZE[0]))  # no table in view
     region = np.ones(SIZE, bool)
     region[:2] = False
-    outline = page_outline(still, region, BAND_PX)
-    assert outline.source == "cloud" and "no table" in outline.note
+    outline = page_outline(close_up, region, BAND_PX)
+    assert outline.source == "cloud" and outline.note
     np.testing.assert_array_equal(outline.mask, region)
 
 
