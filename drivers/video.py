@@ -6,6 +6,17 @@ device's frame number. ``V4l2Source`` reads a USB camera through OpenCV's V4L2 b
 every automatic control off, so that the stripe's brightness depends on the page alone;
 ``sim.video_source.SimulatedVideoSource`` renders the simulated rig's frames instead.
 ``DropCounter`` tells from consecutive frames how many the device lost in between.
+
+What OpenCV's V4L2 backend gives (modules/videoio/src/cap_v4l.cpp) sets how a frame is timed:
+it has no frame counter (``CAP_PROP_POS_FRAMES`` stays -1 or counts reads, not exposures), but
+``CAP_PROP_POS_MSEC`` is the buffer's own timestamp, the start of its exposure on the
+monotonic clock; and the driver keeps a few buffers (``CAP_PROP_BUFFERSIZE``) that fill,
+oldest first, while nobody reads. So a frame takes its buffer's time (the host's clock only
+when the device gives none that agrees with it), drops are counted from those times, the
+queue is drained when streaming starts (frames exposed during a pause are not new), the pixel
+format (``fourcc``) and buffer count are set from the configuration (two 640x480 YUYV cameras
+fill most of a USB 2 bus), and the frame rate is the one measured from the first frames'
+times, not the nominal rate the device reports.
 """
 
 from __future__ import annotations
@@ -13,8 +24,9 @@ from __future__ import annotations
 import os
 import stat
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import cv2
 import numpy as np
@@ -23,6 +35,9 @@ from drivers.errors import DeviceError
 
 V4L2_EXPOSURE_MANUAL = 1  # V4L2_CID_EXPOSURE_AUTO menu value (videodev2.h)
 FPS_TOLERANCE = 0.01  # relative difference between the requested and the device's frame rate
+DELIVERED_TOLERANCE = 0.1  # ... and between the requested and the measured delivered rate
+RATE_FRAMES = 9  # frames timed at open to measure the delivered rate
+CLOCK_AGREEMENT_S = 5.0  # a buffer time this close to time.monotonic() is on that clock
 RED = 2  # channel of the red plane in OpenCV's BGR frames
 
 
@@ -46,6 +61,10 @@ class FrameSource(Protocol):
 
     def read(self) -> CapturedFrame:
         """Block until the next frame."""
+        ...
+
+    def drain(self) -> None:
+        """Drop the frames the device queued while nobody read (streaming starts)."""
         ...
 
     def close(self) -> None:
@@ -90,16 +109,24 @@ class V4l2Source(FrameSource):
 
     ``exposure`` is in the unit the driver exposes (UVC: 100 us), ``gain`` in the driver's
     unit, ``white_balance_k`` in kelvin; automatic exposure and white balance are switched
-    off, and a setting left as None keeps the device's current fixed value. The device must
-    deliver ``width`` x ``height`` at ``fps``, else DeviceError.
+    off, and a setting left as None keeps the device's current fixed value. ``fourcc`` is the
+    pixel format (None keeps the device's), ``buffers`` the driver's buffer count. The device
+    must deliver ``width`` x ``height`` at ``fps`` (measured), else DeviceError.
+    ``capture`` opens the device (OpenCV's V4L2 backend; a test passes a stand-in).
     """
 
     def __init__(self, path: str | os.PathLike[str], width: int = 640, height: int = 480,
                  fps: float = 30.0, exposure: float | None = None, gain: float | None = None,
-                 white_balance_k: float | None = None) -> None:
+                 white_balance_k: float | None = None, fourcc: str | None = "YUYV",
+                 buffers: int = 4,
+                 capture: Callable[[str, int], Any] = cv2.VideoCapture) -> None:
         self.path = os.fspath(path)
         self.name = self.path
         self.width, self.height, self.fps = width, height, fps
+        self.fourcc, self.buffers = fourcc, buffers
+        self.numbered = False  # the V4L2 backend numbers reads, not exposures
+        self.delivered_fps = 0.0
+        self.device_timed = False  # whether the last frame's time is its buffer's
         try:
             mode = os.stat(self.path).st_mode
         except FileNotFoundError:
@@ -111,29 +138,34 @@ class V4l2Source(FrameSource):
         if not stat.S_ISCHR(mode):
             raise DeviceError(self.path, f"not a video device ({self.device} is not a character "
                                          "device)")
-        self._capture = cv2.VideoCapture(self.device, cv2.CAP_V4L2)
+        self._capture = capture(self.device, cv2.CAP_V4L2)
+        self._count = 0
         try:
             if not self._capture.isOpened():
                 target = "it" if self.device == self.path else self.device
                 raise DeviceError(self.path, f"OpenCV cannot open {target} as a V4L2 capture "
                                              "device (not a camera, no permission or in use)")
             self._configure(exposure, gain, white_balance_k)
-            self._grab()
-            self.numbered = self._capture.get(cv2.CAP_PROP_POS_FRAMES) > 0
+            self.delivered_fps = self._measured_rate()
         except BaseException:
             self._capture.release()
             raise
-        self._count = 0
 
     def read(self) -> CapturedFrame:
-        """The next frame's red channel, timestamped right after the grab."""
+        """The next frame's red channel, timed by its buffer."""
         frame, timestamp = self._grab()
-        if self.numbered:
-            index = int(self._capture.get(cv2.CAP_PROP_POS_FRAMES)) - 1
-        else:
-            index = self._count
+        index = self._count
         self._count += 1
         return CapturedFrame(frame, timestamp, index)
+
+    def drain(self) -> None:
+        """Grab and drop the frames exposed before now (at most the driver's buffers), so the
+        stream starts with a frame exposed after it was asked for."""
+        now = time.monotonic()
+        for _ in range(self.buffers):
+            _, timestamp = self._grab()
+            if self.device_timed and timestamp >= now - 0.5 / self.fps:
+                return  # (a frame timed by the host cannot tell: drain every buffer)
 
     def close(self) -> None:
         """Stop streaming and release the device."""
@@ -141,9 +173,13 @@ class V4l2Source(FrameSource):
 
     def _configure(self, exposure: float | None, gain: float | None,
                    white_balance_k: float | None) -> None:
-        """Frame size, rate and fixed exposure, gain and white balance, in driver units."""
+        """Pixel format, buffers, frame size and rate, and fixed exposure, gain and white
+        balance, in driver units."""
         settings = [
             ("unnormalised control values", cv2.CAP_PROP_MODE, 0),
+            ("pixel format", cv2.CAP_PROP_FOURCC,
+             cv2.VideoWriter.fourcc(*self.fourcc) if self.fourcc else None),
+            ("buffer count", cv2.CAP_PROP_BUFFERSIZE, self.buffers),
             ("width", cv2.CAP_PROP_FRAME_WIDTH, self.width),
             ("height", cv2.CAP_PROP_FRAME_HEIGHT, self.height),
             ("frame rate", cv2.CAP_PROP_FPS, self.fps),
@@ -155,7 +191,8 @@ class V4l2Source(FrameSource):
         ]
         for what, prop, value in settings:
             if value is not None and not self._capture.set(prop, float(value)):
-                raise DeviceError(self.path, f"cannot set {what} to {value:g}{self._on}")
+                shown = self.fourcc if prop == cv2.CAP_PROP_FOURCC else f"{value:g}"
+                raise DeviceError(self.path, f"cannot set {what} to {shown}{self._on}")
         size = (int(self._capture.get(cv2.CAP_PROP_FRAME_WIDTH)),
                 int(self._capture.get(cv2.CAP_PROP_FRAME_HEIGHT)))
         if size != (self.width, self.height):
@@ -166,12 +203,30 @@ class V4l2Source(FrameSource):
             raise DeviceError(self.path, f"runs at {rate:g} fps, not the configured "
                                          f"{self.fps:g}{self._on}")
 
+    def _measured_rate(self) -> float:
+        """The rate the device delivers (frames/s): the median interval between the times of
+        RATE_FRAMES frames in a row after the queue is drained; DeviceError if it is not the
+        configured rate."""
+        self.drain()
+        times = [self._grab()[1] for _ in range(RATE_FRAMES)]
+        rate = 1.0 / max(float(np.median(np.diff(times))), 1e-9)  # a frame lost to a busy
+        # host lengthens one interval, not the median
+        if abs(rate - self.fps) > DELIVERED_TOLERANCE * self.fps:
+            raise DeviceError(self.path, f"delivers {rate:.3g} frames/s, not the configured "
+                                         f"{self.fps:g}{self._on} (a USB bus too busy for "
+                                         "this pixel format, or too long an exposure?)")
+        return rate
+
     def _grab(self) -> tuple[np.ndarray, float]:
-        """Grab, timestamp and retrieve one frame; its red channel (or grey frame as is)."""
+        """Grab and retrieve one frame: its red channel (or grey frame as is) and its buffer's
+        time (the host's clock when the device gives none that agrees with it)."""
         if not self._capture.grab():
             raise DeviceError(self.path, f"no frame from the camera{self._on} "
                                          "(unplugged or stalled?)")
-        timestamp = time.monotonic()
+        host = time.monotonic()
+        buffer = self._capture.get(cv2.CAP_PROP_POS_MSEC) / 1000.0
+        self.device_timed = buffer > 0 and abs(buffer - host) < CLOCK_AGREEMENT_S
+        timestamp = buffer if self.device_timed else host
         ok, image = self._capture.retrieve()
         if not ok or image is None:
             raise DeviceError(self.path, f"cannot decode the frame{self._on}")

@@ -46,7 +46,9 @@ class VideoDevice:
         return {"start": self.start, "stop": self.stop, "info": self.info}
 
     def start(self) -> dict[str, Any]:
-        """Stream from the next frame on; frames not read while stopped are not drops."""
+        """Stream from the next frame on; frames the device queued while stopped are dropped
+        (they were exposed before the request), and are not counted as drops."""
+        self.source.drain()
         self.streaming = True
         self._drops = DropCounter(self.source.fps, numbered=self.source.numbered)
         return self.info()

@@ -161,6 +161,9 @@ class SimulatedVideoSource(FrameSource):
         np.clip(dn, 0.0, 255.0, out=dn)
         return dn.astype(np.uint8)
 
+    def drain(self) -> None:
+        """Nothing is queued: each frame is rendered for its slot when it is read."""
+
     def close(self) -> None:
         """Stop delivering frames."""
         self._closed = True

@@ -50,7 +50,8 @@ def video_device(config: StationConfig, home: StationHome, name: str,
         source: FrameSource = V4l2Source(settings.device, settings.width, settings.height,
                                          settings.fps, exposure=settings.exposure,
                                          gain=settings.gain,
-                                         white_balance_k=settings.white_balance_k)
+                                         white_balance_k=settings.white_balance_k,
+                                         fourcc=settings.fourcc, buffers=settings.buffers)
     else:
         source = simulator.simulated_video_source(config, name, home.sim_rig)
     return VideoDevice(process_name(name), name, source,

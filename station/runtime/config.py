@@ -34,6 +34,8 @@ class VideoConfig(_Section):
     exposure: float | None = None
     gain: float | None = None
     white_balance_k: float | None = None
+    fourcc: str | None = Field("YUYV", pattern=r"^[ -~]{4}$")  # pixel format; None: the device's
+    buffers: int = Field(4, ge=1, le=32)  # the V4L2 driver's frame buffers
 
     @model_validator(mode="after")
     def _device_for_v4l2(self) -> VideoConfig:
