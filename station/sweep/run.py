@@ -62,7 +62,7 @@ from station.sweep.plan import (
 
 log = logging.getLogger(__name__)
 SILENT_S = 1.2  # s without a heartbeat from a watched process ends the sweep
-POSITION_POLL_S = 0.1
+POSITION_POLL_S = 0.2  # two commands (PP, TP) a poll: 10 commands/s, what a D-series unit takes
 FRAME_WAIT_S = 5.0
 SIDES = ("left", "right")
 
