@@ -8,20 +8,14 @@ import sys
 
 import pytest
 
-from station.runtime.priority import (
-    CAMERA_NICENESS,
-    WORKER_NICENESS,
-    needs_own_session,
-    process_niceness,
-)
+from station.runtime.priority import WORKER_NICENESS, needs_own_session, process_niceness
 
 
-@pytest.mark.parametrize(("command", "kind", "niceness"), [
-    ("worker", None, WORKER_NICENESS), ("driver", "video", CAMERA_NICENESS),
-    ("driver", "still", CAMERA_NICENESS), ("driver", "pantilt", 0), ("orchestrator", None, 0),
-    ("sim-rig", None, 0), ("dispatcher", None, 0)])
-def test_only_the_heavy_processes_yield(command, kind, niceness) -> None:
-    assert process_niceness(command, kind) == niceness
+@pytest.mark.parametrize(("command", "niceness"), [
+    ("worker", WORKER_NICENESS), ("driver", 0), ("orchestrator", 0), ("sim-rig", 0),
+    ("dispatcher", 0)])
+def test_only_the_restoration_yields(command, niceness) -> None:
+    assert process_niceness(command) == niceness
 
 
 def test_a_worker_runs_lower_than_the_process_that_started_it() -> None:

@@ -3,11 +3,11 @@
 The laser must go off within 2 s of any fault, and that rests on a few light processes being
 scheduled promptly: the supervisor (which hears a driver fall silent and cuts the laser), the
 pan/tilt driver (which holds the laser's lease), the orchestrator (which ends a sweep whose
-devices fall silent) and the rig itself. The heavy ones yield to them: a worker's restoration
-runs ``WORKER_NICENESS`` lower, the cameras' drivers ``CAMERA_NICENESS`` lower (a simulated
-camera renders every frame). Raising a priority needs privileges; lowering one does not, so
-the order holds for any user, and on a busy machine the chain still runs first among the
-station's own processes.
+devices fall silent) and the rig itself. The heavy one yields to them: a worker's restoration
+runs ``WORKER_NICENESS`` lower. (Not the cameras' drivers: they must keep their frames and
+heartbeats coming, or the sweep ends, and a real camera's driver is light.) Raising a priority
+needs privileges; lowering one does not, so the order holds for any user, and on a busy machine
+the chain still runs first among the station's own processes.
 
 Against other work on the machine, niceness does not help where the kernel groups processes
 by session for scheduling (Linux autogroups: each session gets an equal share, and niceness
@@ -23,23 +23,17 @@ import os
 
 OWN_SESSION = ("driver-pantilt", "sim-rig")
 WORKER_NICENESS = 10
-CAMERA_NICENESS = 4
-CAMERA_DRIVERS = ("video", "still")
 
 
-def process_niceness(command: str, driver_kind: str | None = None) -> int:
-    """How much lower than the supervisor the station process ``command`` (``driver`` of
-    ``driver_kind``, ``worker``, ...) runs."""
-    if command == "worker":
-        return WORKER_NICENESS
-    if command == "driver" and driver_kind in CAMERA_DRIVERS:
-        return CAMERA_NICENESS
-    return 0
+def process_niceness(command: str) -> int:
+    """How much lower than the supervisor the station process ``command`` (``driver``,
+    ``worker``, ...) runs."""
+    return WORKER_NICENESS if command == "worker" else 0
 
 
-def yield_to_the_laser_chain(command: str, driver_kind: str | None = None) -> None:
+def yield_to_the_laser_chain(command: str) -> None:
     """Lower this process's priority as ``process_niceness`` says."""
-    niceness = process_niceness(command, driver_kind)
+    niceness = process_niceness(command)
     if niceness:
         os.nice(niceness)
 
