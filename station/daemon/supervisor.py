@@ -42,7 +42,12 @@ from station.runtime.home import SUPERVISOR, StationHome
 from station.runtime.lifecycle import running
 from station.runtime.messages import Heartbeat
 from station.runtime.privacy import wider_than_private
-from station.runtime.sockets import ControlServer, StatusMonitor, StatusPublisher
+from station.runtime.sockets import (
+    ControlServer,
+    RequestClient,
+    StatusMonitor,
+    StatusPublisher,
+)
 
 log = logging.getLogger(__name__)
 NAME = SUPERVISOR
@@ -52,6 +57,8 @@ STARTUP_TIMEOUT_S = 60.0
 STALLED_AFTER_S = 5.0  # s without a heartbeat: a child is killed and restarted
 LASER_STALLED_AFTER_S = 1.0  # the same for the pan/tilt driver, then the laser is cut
 LASER_DRIVER = "driver-pantilt"
+SWEEP_PROCESSES = ("driver-left", "driver-right", "driver-still", "orchestrator")
+LASER_OFF_TIMEOUT_S = 0.5
 LOOP_GAP_S = 0.5  # a main loop turn later than this: the supervisor itself was not listening
 LOOP_STALL_S = 2.0  # no main loop turn for this long: its heartbeats stop (a hung supervisor)
 
@@ -91,6 +98,8 @@ class Supervisor:
         self.remote_server = self.dispatcher.remote_server(context, NAME)
         self.monitor = StatusMonitor(context, [home.endpoint(n, "status")
                                                for n in self.commands if n != "sim-rig"])
+        self.laser_client = RequestClient(context, home.endpoint(LASER_DRIVER, "control"), NAME,
+                                          timeout_s=LASER_OFF_TIMEOUT_S, retries=0)
         self.started = time.monotonic()
         self.listening_since = self.started  # since the main loop last turned late
         self.last_turn = time.monotonic()
@@ -193,6 +202,15 @@ class Supervisor:
         except Exception as exc:  # the restarted driver switches it off when it connects
             log.error("could not cut the laser after %s ended: %s", LASER_DRIVER, exc)
 
+    def _laser_off_after(self, name: str) -> None:
+        """A process a sweep needs has died: the laser off at once, through its driver (the
+        sweep would end it only once it heard the silence, SILENT_S later)."""
+        try:
+            self.laser_client.call("laser", on=False)
+            log.warning("laser switched off after %s ended", name)
+        except Exception as exc:  # the lease runs out, and the sweep ends it, regardless
+            log.error("could not switch the laser off after %s ended: %s", name, exc)
+
     def _supervise(self) -> None:
         self._kill_stalled()
         for name, process in list(self.processes.items()):
@@ -206,6 +224,8 @@ class Supervisor:
                 continue
             if name == LASER_DRIVER:
                 self._cut_laser()
+            elif name in SWEEP_PROCESSES:
+                self._laser_off_after(name)
             history = self.restarts[name]
             now = time.monotonic()
             while history and now - history[0] > RESTART_WINDOW_S:
@@ -259,6 +279,7 @@ class Supervisor:
             if self.remote_server is not None:
                 self.remote_server.close()
             self.monitor.close()
+            self.laser_client.close()
             self.dispatcher.queue.close()
             pid_file(self.home).unlink(missing_ok=True)
         if self.fault is not None:
