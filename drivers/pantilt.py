@@ -256,8 +256,7 @@ class PanTiltUnit:
                 if text is not None:
                     return parse_reply(sent, text)
         except (serial.SerialException, termios.error) as exc:
-            self.link_lost = f"{self.path}: serial link failed ({exc})"
-            raise DeviceError(self.path, f"serial link failed ({exc})") from exc
+            raise self._link_failed(exc) from exc
 
     def move_to(self, pan_deg: float, tilt_deg: float, wait: bool = True) -> None:
         """Send both axes to absolute angles (``PP``/``TP``), then await arrival if ``wait``."""
@@ -324,8 +323,13 @@ class PanTiltUnit:
                     quiet_since = time.monotonic()
             self._port.reset_input_buffer()
         except (serial.SerialException, termios.error) as exc:
-            self.link_lost = f"{self.path}: serial link failed ({exc})"
-            raise DeviceError(self.path, f"serial link failed ({exc})") from exc
+            raise self._link_failed(exc) from exc
+
+    def _link_failed(self, exc: Exception) -> DeviceError:
+        """Remember that the serial link failed (a dead link takes no more commands) and the
+        error that says so."""
+        self.link_lost = f"{self.path}: serial link failed ({exc})"
+        return DeviceError(self.path, f"serial link failed ({exc})")
 
     def _take(self, data: bytes) -> None:
         """Received bytes into the line buffer, the asynchronous markers taken out."""

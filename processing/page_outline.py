@@ -75,7 +75,7 @@ def page_outline(still: np.ndarray, surface: np.ndarray, band_px: float) -> Page
     if outside.sum() < MIN_TABLE_SHARE * outside.size:
         return _page_on_a_scanned_table(rgb, surface, reach)
     inner = _beyond(~surface, reach)
-    differs = _unlike_the_table(rgb, outside, inner, reach)
+    differs = _unlike_the_table(rgb, outside, _local_colour(rgb, outside, reach), inner, reach)
     page = _joined_to(ndimage.binary_fill_holes(differs | inner), inner)
     unseen = _unseen_edge_share(page, differs, outside)
     if unseen > MAX_UNSEEN_EDGE_SHARE:
@@ -92,11 +92,12 @@ def _page_on_a_scanned_table(rgb: np.ndarray, surface: np.ndarray,
     found twice (the second time half-way up the edge, against the page's colour inside
     it); the cloud's outline is kept when that region runs into the border or is small."""
     ring = ~_beyond(_border(rgb.shape[:2]), reach)
-    first = _largest(ndimage.binary_fill_holes(_unlike_the_table(rgb, ring, None, reach)))
+    table = _local_colour(rgb, ring, reach)  # once for both passes
+    first = _largest(ndimage.binary_fill_holes(_unlike_the_table(rgb, ring, table, None, reach)))
     inner = _beyond(~first, reach)
     if inner.sum() < MIN_PAGE_SHARE * inner.size:
         return PageOutline(surface, "cloud", "no table is in view around the page")
-    differs = _unlike_the_table(rgb, ring, inner, reach)
+    differs = _unlike_the_table(rgb, ring, table, inner, reach)
     page = _joined_to(ndimage.binary_fill_holes(differs | inner), inner)
     if _unseen_edge_share(page, differs, ring) > MAX_UNSEEN_EDGE_SHARE:
         return PageOutline(surface, "cloud", "the page runs out of the view or into a table of"
@@ -104,11 +105,13 @@ def _page_on_a_scanned_table(rgb: np.ndarray, surface: np.ndarray,
     return PageOutline(page, "still")
 
 
-def _unlike_the_table(rgb: np.ndarray, table: np.ndarray, paper: np.ndarray | None,
+def _unlike_the_table(rgb: np.ndarray, table: np.ndarray,
+                      table_colour_noise: tuple[np.ndarray, float], paper: np.ndarray | None,
                       reach: float) -> np.ndarray:
-    """Pixels off ``table`` whose colour stands clear of the table's there, and (given where
-    the ``paper`` is) is nearer the paper's than the table's; specks removed."""
-    table_colour, noise = _local_colour(rgb, table, reach)
+    """Pixels off ``table`` whose colour stands clear of the table's there (its local colour
+    and noise, from ``_local_colour``), and (given where the ``paper`` is) is nearer the
+    paper's than the table's; specks removed."""
+    table_colour, noise = table_colour_noise
     contrast = np.linalg.norm(rgb - table_colour, axis=-1)
     differs = (contrast > max(CONTRAST_SIGMAS * noise, MIN_CONTRAST)) & ~table
     if paper is not None:
