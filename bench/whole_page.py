@@ -23,7 +23,10 @@ import numpy as np
 import tifffile
 
 from bench.scene_bundles import tiff_dpi
+from processing.texture_map import MM_PER_INCH
 from sim.evaluation import outline_accuracy
+from sim.flat_page import render_flat_page
+from sim.fold_seams import fold_seam, placed_truth, shading_against_truth
 from sim.scenes import make_scene
 from sim.sheets import FoldedSheet
 from station.daemon.launcher import run_station, start_station
@@ -39,12 +42,14 @@ is measured against the true page rectangle (placed between the output's median 
 turned as its minimum-area rectangle): completeness, the share of the true page's area covered
 [>= 99.5 %]; outline error, the distance from the true edge to the output's edge along the
 whole edge, mean and 95th percentile [<= 0.5 mm]; skew of the page's edges from the output's
-axes [<= 0.2 degree]. On folded scenes, the fold seam: the largest step that a column of the
-output along a fold makes against its neighbours (mean luminance over the column), in units of
-the same statistic's robust spread over the columns away from the folds [<= 3, i.e. within the
-noise]. The peer is the same bundle restored with `--no-page-outline`: the page ends where the
-cloud ends, as before the outline was taken from the still."""
-SCENES = ("map-folds", "checker-folds", "checker-spine-curl")
+axes [<= 0.2 degree]. On folded scenes, the fold seam (sim.fold_seams): the output's shading,
+its grey level over the flat truth's (rendered at the output's sampling, put on the output's
+page and gain-fitted, so content does not count), averaged along lines parallel to each fold;
+the largest step of that profile within 1 mm of a fold against its neighbours, in robust
+standard deviations of the same steps away from the folds [<= 3, i.e. within the noise].
+The peer is the same bundle restored with `--no-page-outline`: the page ends where the cloud
+ends, as before the outline was taken from the still."""
+SCENES = ("map-folds", "checker-folds", "map-oblique-fold", "checker-spine-curl")
 STILL = (3072, 2048)
 STRIPES = 640
 STARTUP_S = 300.0
@@ -83,32 +88,30 @@ def peer_restore(bag: Path, folder: Path) -> Path:
     return out / "restored.tif"
 
 
-def fold_seam(image: np.ndarray, alpha: np.ndarray, ppi: float, left_px: float,
-              folds_mm: tuple[float, ...]) -> float:
-    """The largest column step at a fold, in robust spreads of the steps elsewhere: each
-    column's mean luminance over the page against the mean of its ``SEAM_NEIGHBOURS``
-    neighbours either side (folds run down the page, at ``folds_mm`` from its left edge at
-    ``left_px``)."""
-    grey = cv2.cvtColor(image[..., :3], cv2.COLOR_RGB2GRAY).astype(np.float64)
-    rows = alpha.mean(axis=1) > 0.95  # rows across the whole page
-    columns = grey[rows].mean(axis=0)
-    k = SEAM_NEIGHBOURS
-    kernel = np.r_[np.ones(k), 0.0, np.ones(k)] / (2 * k)
-    step = np.abs(columns - np.convolve(columns, kernel, mode="same"))
-    px_per_mm = ppi / 25.4
-    x = np.arange(len(columns))
-    inside = alpha[rows].mean(axis=0) > 0.99
-    at_fold = np.zeros(len(columns), bool)
-    for fold in folds_mm:
-        at_fold |= np.abs(x - (left_px + fold * px_per_mm)) <= SEAM_REACH_MM * px_per_mm
-    away = inside & ~at_fold
-    away[: k + 1] = away[-k - 1:] = False
-    spread = 1.4826 * float(np.median(np.abs(step[away] - np.median(step[away]))))
-    return float(step[at_fold & inside].max() / max(spread, 1e-9))
+def seam_against_truth(image: np.ndarray, alpha: np.ndarray, ppi: float, scene: str,
+                       centre_px: tuple[float, float]) -> float:
+    """The largest seam along the scene's folds (sim.fold_seams): the output's shading
+    against the flat truth rendered at the output's sampling and put on the output's page."""
+    page = make_scene(scene, STILL)
+    sheet = page.sheet
+    assert isinstance(sheet, FoldedSheet)
+    rgb = image[..., :3].astype(np.float64) / np.iinfo(image.dtype).max
+    truth = render_flat_page(page.content, ppi).image
+    px_per_mm = ppi / MM_PER_INCH
+    corner = (centre_px[0] - 0.5 * truth.shape[1], centre_px[1] - 0.5 * truth.shape[0])
+    grey = cv2.cvtColor(rgb.astype(np.float32), cv2.COLOR_RGB2GRAY)
+    placed, (x0, y0) = placed_truth(truth, grey, alpha, corner)
+    inner = cv2.erode(alpha.astype(np.uint8), np.ones((9, 9), np.uint8)) > 0
+    shading, usable = shading_against_truth(rgb, placed, inner)
+    phi = np.radians(sheet.direction_deg)
+    origin = x0 * np.cos(phi) + y0 * np.sin(phi)
+    folds = [origin + fold * px_per_mm for fold in sheet.folds]
+    return fold_seam(shading, usable, folds, sheet.direction_deg, SEAM_REACH_MM * px_per_mm,
+                     SEAM_NEIGHBOURS)
 
 
 def measure(restored: Path, scene: str) -> dict[str, object]:
-    """The outline measures (and the fold seam on parallel folds) of one restored TIFF."""
+    """The outline measures (and the fold seam on folded scenes) of one restored TIFF."""
     image = tifffile.imread(restored)
     alpha = image[..., 3] > (image.dtype.type(np.iinfo(image.dtype).max) // 2)
     ppi = tiff_dpi(restored)
@@ -119,10 +122,8 @@ def measure(restored: Path, scene: str) -> dict[str, object]:
         "outline mean mm": acc.outline_mean_mm, "outline p95 mm": acc.outline_p95_mm,
         "skew deg": acc.skew_deg,
     }
-    sheet = page.sheet
-    if isinstance(sheet, FoldedSheet) and sheet.direction_deg == 0.0:
-        left = float(np.argmax(alpha[alpha.shape[0] // 2]))
-        row["fold seam"] = fold_seam(image, alpha, ppi, left, sheet.folds)
+    if isinstance(page.sheet, FoldedSheet):
+        row["fold seam"] = seam_against_truth(image, alpha, ppi, scene, acc.centre_px)
     return row
 
 
@@ -132,7 +133,7 @@ def met(row: dict[str, object]) -> bool:
               row["outline p95 mm"] <= TARGETS["outline p95 mm"],
               abs(float(row["skew deg"])) <= TARGETS["skew deg"]]
     if "fold seam" in row:
-        checks.append(row["fold seam"] <= TARGETS["fold seam"])
+        checks.append(bool(row["fold seam"] <= TARGETS["fold seam"]))  # NaN: not measured
     return all(checks)
 
 

@@ -128,12 +128,14 @@ class OutlineAccuracy:
     """How whole and how square a restored rectangular page is (issue-level measures beyond
     the paper): the share of the true page's area the output covers, the distance (mm) from
     the true page's edge to the output's edge (mean and 95th percentile along the edge), and
-    the skew (degrees) of the page's edges from the output's axes."""
+    the skew (degrees) of the page's edges from the output's axes; ``centre_px`` is where the
+    true page was put (x, y, output pixels)."""
 
     completeness: float
     outline_mean_mm: float
     outline_p95_mm: float
     skew_deg: float
+    centre_px: tuple[float, float]
 
 
 def outline_accuracy(alpha: np.ndarray, ppi: float,
@@ -143,7 +145,8 @@ def outline_accuracy(alpha: np.ndarray, ppi: float,
     minimum-area rectangle and centred between the output's median edges (so a clipped corner
     or a spike does not move it)."""
     px_per_mm = ppi / MM_PER_INCH
-    alpha = np.pad(alpha, max(alpha.shape) // 8)  # room for a true edge beyond the output's
+    pad = max(alpha.shape) // 8
+    alpha = np.pad(alpha, pad)  # room for a true edge beyond the output's
     ys, xs = np.nonzero(alpha)
     _, _, angle = cv2.minAreaRect(np.column_stack([xs, ys]).astype(np.float32))
     skew = (angle + 45.0) % 90.0 - 45.0  # the output is upright: u along +x, turned by skew
@@ -168,7 +171,8 @@ def outline_accuracy(alpha: np.ndarray, ppi: float,
     distance_mm = np.full(len(perimeter), np.inf)
     distance_mm[inside] = to_edge[perimeter[inside, 1], perimeter[inside, 0]] / px_per_mm
     return OutlineAccuracy(completeness, float(np.mean(distance_mm)),
-                           float(np.percentile(distance_mm, 95)), float(skew))
+                           float(np.percentile(distance_mm, 95)), float(skew),
+                           (float(centre[0]) - pad, float(centre[1]) - pad))
 
 
 def _median_edges_centre(alpha: np.ndarray, skew_deg: float) -> np.ndarray:
