@@ -12,9 +12,10 @@ as lines ended by CR or LF, with any echo of the command removed and the unit's 
 event markers (``!P``, ``!T``, ...; drivers.ptu_protocol) taken out wherever they fall and
 kept in ``events``.
 
-The laser is switched through the unit's auxiliary output (``AuxOutput``) or a separate serial
-relay (``SerialRelay``). ``close()`` switches it off before anything else, and ``__exit__``, a
-failed connect and interpreter exit all call ``close()``, so every way out leaves it off.
+The laser is switched through a serial relay (``SerialRelay``) or an output command that the
+configuration names (``AuxOutput``; the D46 command set has none of its own). ``close()``
+switches it off before anything else, and ``__exit__``, a failed connect and interpreter exit
+all call ``close()``, so every way out leaves it off.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from drivers.errors import DeviceError
 from drivers.ptu_protocol import (
     ASYNC_EVENTS,
     DELIMITERS,
+    PtuError,
     Reply,
     degrees_to_positions,
     encode,
@@ -69,9 +71,12 @@ def open_port(path: str, baudrate: int) -> serial.Serial:
 
 @dataclass(frozen=True)
 class AuxOutput:
-    """The laser on the unit's auxiliary output: ``<command>1`` on, ``<command>0`` off."""
+    """The laser on an output of the unit switched by ``<command>1`` (on) and ``<command>0``
+    (off). The PTU-D46 command set (manual Sec. 4) has no such command, so it is always the
+    one that the configuration names for the unit's firmware or option board; a unit that
+    does not know it answers "Illegal command" on connect."""
 
-    command: str = "XO"
+    command: str
 
 
 def send_once(path: str, baudrate: int, data: bytes) -> None:
@@ -187,7 +192,7 @@ class PanTiltUnit:
         baudrate: int = 9600,
         timeout: float = 1.0,
         *,
-        laser: AuxOutput | SerialRelay = AuxOutput(),
+        laser: AuxOutput | SerialRelay,
         motion_timeout: float = 120.0,
         retries: int = 2,
     ) -> None:
@@ -287,8 +292,16 @@ class PanTiltUnit:
         """Switch the laser on or off."""
         if isinstance(self._laser, SerialRelay):
             self._laser.switch(on)
-        else:
+            return
+        try:
             self.command(self._laser.command, int(on))
+        except PtuError as exc:
+            if "illegal command" not in exc.message.lower():
+                raise
+            raise DeviceError(self.path, f"the unit does not know the laser's output command "
+                              f"{self._laser.command!r}: set pantilt.aux_command to the output "
+                              "its firmware offers, or switch the laser with a relay "
+                              '(pantilt.laser = "relay")') from exc
 
     def close(self) -> None:
         """Switch the laser off, then close the ports; the ports close even if that fails."""

@@ -21,9 +21,11 @@ follows the PTU-D46 User's Manual (v2.14.0), Sec. 4:
 - ``power_on()`` plays the unit being switched on while the host has its port open: a banner
   line and the reset cycle's output, the axes' limit markers and a ``*`` without a line end
   (``!T!T!P!P*``), before any command;
-- an auxiliary output switched by ``<aux_command>1``/``0`` and queried by ``<aux_command>``,
-  and optionally a serial relay on a second pty (``relay_port``) switched by configured bytes;
-  either one being on means the laser is on.
+- optionally an output (as an option board would add; the D46's own command set has none)
+  switched by ``<aux_command>1``/``0`` and queried by ``<aux_command>``, and a serial relay
+  on a second pty (``relay_port``) switched by configured bytes; either one being on means
+  the laser is on. Without ``aux_command`` the unit answers any output command as the real
+  one does, "Illegal command".
 
 Simplifications: a halt stops at once, and a new target or speed while moving starts a fresh
 profile from the current position at the base speed. ``time_scale`` runs the unit's clock
@@ -171,7 +173,7 @@ class PtuEmulator:
         tilt_resolution: float = 185.1428,
         pan_limits: tuple[int, int] = (-3090, 3090),
         tilt_limits: tuple[int, int] = (-907, 604),
-        aux_command: str = "XO",
+        aux_command: str | None = None,
         relay_on: bytes | None = None,
         relay_off: bytes | None = None,
         clock: Callable[[], float] = time.monotonic,
@@ -194,7 +196,7 @@ class PtuEmulator:
         self._relay_on = False
         self._relay_bytes = (relay_on or b"", relay_off or b"")
         self._relay_buffer = b""
-        self._commands = self._command_table(aux_command.upper())
+        self._commands = self._command_table(aux_command.upper() if aux_command else None)
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._clock = clock
@@ -313,7 +315,7 @@ class PtuEmulator:
         with self._lock:
             return self._commands[name](value)
 
-    def _command_table(self, aux_command: str) -> dict[str, Handler]:
+    def _command_table(self, aux_command: str | None) -> dict[str, Handler]:
         """Handlers by command name, each taking the argument (None for a query)."""
         table: dict[str, Handler] = {
             "A": self._await,
@@ -332,8 +334,9 @@ class PtuEmulator:
             "LE": _plain(partial(self._set, "_limits", True)),
             "LD": _plain(partial(self._set, "_limits", False)),
             "V": _plain(lambda: "* Pan-Tilt Controller emulator (PTU-D46 command set)"),
-            aux_command: self._aux,
         }
+        if aux_command:
+            table[aux_command] = self._aux
         for prefix, axis in (("P", self._pan), ("T", self._tilt)):
             table[prefix + "P"] = partial(self._position, axis)
             table[prefix + "S"] = partial(self._speed, axis)

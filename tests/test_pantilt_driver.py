@@ -11,7 +11,7 @@ import pytest
 import serial
 
 from drivers.errors import DeviceError
-from drivers.pantilt import PanTiltUnit, SerialRelay
+from drivers.pantilt import AuxOutput, PanTiltUnit, SerialRelay
 from drivers.ptu_protocol import PtuError
 from processing.errors import InputError
 from sim.ptu_emulator import PtuEmulator
@@ -20,18 +20,21 @@ TIME_SCALE = 10.0
 REPLY_TIMEOUT_S = 10.0  # a bound for a failure: the emulator's thread answers at once
 RELAY_ON = b"\xa0\x01\x01\xa2"
 RELAY_OFF = b"\xa0\x01\x00\xa1"
+AUX = "XO"  # the emulated unit's output board's command (the D46 command set has none)
+LASER = AuxOutput(AUX)
 
 
 @pytest.fixture
 def emulator(clock):
     """The emulated unit on the fake clock: a move takes no real time, and exactly its own."""
-    with PtuEmulator(time_scale=TIME_SCALE, clock=clock, sleep=clock.sleep) as emu:
+    with PtuEmulator(time_scale=TIME_SCALE, clock=clock, sleep=clock.sleep,
+                     aux_command=AUX) as emu:
         yield emu
 
 
 @pytest.fixture
 def unit(emulator):
-    with PanTiltUnit(emulator.port, timeout=REPLY_TIMEOUT_S) as ptu:
+    with PanTiltUnit(emulator.port, timeout=REPLY_TIMEOUT_S, laser=LASER) as ptu:
         yield ptu
 
 
@@ -60,8 +63,19 @@ def test_connect_switches_a_laser_left_on_off(emulator):
         raw.write(b"XO1 ")
         assert raw.read_until(b"\n").endswith(b"*\r\n")
     assert emulator.state().laser_on
-    with PanTiltUnit(emulator.port, timeout=REPLY_TIMEOUT_S):
+    with PanTiltUnit(emulator.port, timeout=REPLY_TIMEOUT_S, laser=LASER):
         assert not emulator.state().laser_on
+
+
+def test_a_unit_without_the_named_output_is_refused_on_connect_naming_the_command(clock):
+    """The D46's own command set has no laser output: a driver told to use one that the unit
+    does not have fails on connect, naming the port, the command and the keys to change."""
+    with PtuEmulator(time_scale=TIME_SCALE, clock=clock, sleep=clock.sleep) as bare, \
+            pytest.raises(DeviceError) as caught:
+        PanTiltUnit(bare.port, timeout=REPLY_TIMEOUT_S, laser=LASER)
+    assert str(caught.value).startswith(f"{bare.port}: the unit does not know the laser's "
+                                        "output command 'XO'")
+    assert "pantilt.aux_command" in str(caught.value) and "\n" not in str(caught.value)
 
 
 def test_targets_outside_the_limits_are_refused_before_sending(emulator, unit):
@@ -195,13 +209,13 @@ def test_laser_through_a_serial_relay(tmp_path):
 
 def test_close_turns_the_laser_off_after_an_error(emulator):
     with pytest.raises(RuntimeError, match="scan failed"), \
-            PanTiltUnit(emulator.port, timeout=REPLY_TIMEOUT_S) as unit:
+            PanTiltUnit(emulator.port, timeout=REPLY_TIMEOUT_S, laser=LASER) as unit:
         unit.laser(True)
         assert emulator.state().laser_on
         raise RuntimeError("scan failed")
     assert not emulator.state().laser_on
 
-    unit = PanTiltUnit(emulator.port, timeout=REPLY_TIMEOUT_S)
+    unit = PanTiltUnit(emulator.port, timeout=REPLY_TIMEOUT_S, laser=LASER)
     unit.laser(True)
     with pytest.raises(PtuError):
         unit.command("ZZ")
@@ -215,7 +229,7 @@ def test_close_turns_the_laser_off_after_an_error(emulator):
 def test_a_missing_device_is_an_error_naming_its_path(tmp_path):
     path = str(tmp_path / "ttyUSB9")
     with pytest.raises(DeviceError) as caught:
-        PanTiltUnit(path)
+        PanTiltUnit(path, laser=LASER)
     assert str(caught.value) == f"{path}: no such device (is it connected?)"
     assert isinstance(caught.value, OSError) and caught.value.path == path
 
@@ -226,7 +240,7 @@ def test_a_silent_device_is_an_error_naming_its_path():
     try:
         path = os.ttyname(slave)
         with pytest.raises(DeviceError, match=f"{path}: no reply to 'ED' within 0.2 s"):
-            PanTiltUnit(path, timeout=0.2)
+            PanTiltUnit(path, timeout=0.2, laser=LASER)
     finally:
         os.close(slave)
         os.close(master)
@@ -239,13 +253,14 @@ def test_a_unit_switched_on_as_the_driver_connects_is_synchronised_first(clock, 
     import drivers.pantilt as pantilt
 
     real_open = pantilt.open_port
-    with PtuEmulator(time_scale=TIME_SCALE, clock=clock, sleep=clock.sleep) as emu:
+    with PtuEmulator(time_scale=TIME_SCALE, clock=clock, sleep=clock.sleep,
+                     aux_command=AUX) as emu:
         def open_and_power_on(path, baudrate):
             port = real_open(path, baudrate)
             emu.power_on()
             return port
         monkeypatch.setattr(pantilt, "open_port", open_and_power_on)
-        with PanTiltUnit(emu.port, timeout=REPLY_TIMEOUT_S) as ptu:
+        with PanTiltUnit(emu.port, timeout=REPLY_TIMEOUT_S, laser=LASER) as ptu:
             assert [marker for _, marker in ptu.events] == ["!T", "!T", "!P", "!P"]
             assert ptu.pan.resolution == pytest.approx(185.1428)
             assert not emu.state().laser_on

@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import pytest
 
-from drivers.pantilt import NoReplyError, PanTiltUnit
+from drivers.pantilt import AuxOutput, NoReplyError, PanTiltUnit
 from sim.ptu_emulator import PtuEmulator
 
 
 def test_an_unanswered_command_is_sent_again_then_fails_naming_the_unit(monkeypatch) -> None:
-    with PtuEmulator() as emulator, PanTiltUnit(emulator.port) as unit:
+    with PtuEmulator(aux_command="XO") as emulator, \
+            PanTiltUnit(emulator.port, laser=AuxOutput("XO")) as unit:
         exchange = unit._exchange
         silent = {"left": 2}
         sent: list[str] = []

@@ -9,7 +9,7 @@ import pytest
 
 from drivers import pantilt_service
 from drivers.errors import DeviceError
-from drivers.pantilt import PanTiltUnit
+from drivers.pantilt import AuxOutput, PanTiltUnit
 from drivers.pantilt_service import PanTiltDevice
 from sim.ptu_emulator import PtuEmulator
 
@@ -19,8 +19,8 @@ def device(clock, monkeypatch):
     """The device, its lease and the emulated unit on one fake clock: a lease runs out when
     the test moves the clock on, never because the machine was slow."""
     monkeypatch.setattr(pantilt_service, "time", SimpleNamespace(monotonic=clock))
-    with PtuEmulator(time_scale=20.0, clock=clock, sleep=clock.sleep) as emulator:
-        unit = PanTiltUnit(emulator.port, timeout=10.0)
+    with PtuEmulator(time_scale=20.0, clock=clock, sleep=clock.sleep, aux_command="XO") as emulator:
+        unit = PanTiltUnit(emulator.port, timeout=10.0, laser=AuxOutput("XO"))
         device = PanTiltDevice(unit, default_lease_s=0.3)
         yield device, emulator
         device.close()
@@ -122,9 +122,9 @@ def test_a_unit_whose_serial_link_died_is_lost_for_good() -> None:
     """The serial peer went away (the unit unplugged, the simulated rig restarted): the
     driver reports the device lost, so that its process exits and is restarted with the port
     opened afresh, instead of failing every later command."""
-    emulator = PtuEmulator(time_scale=20.0)
+    emulator = PtuEmulator(time_scale=20.0, aux_command="XO")
     with emulator:
-        unit = PanTiltUnit(emulator.port, timeout=2.0, retries=0)
+        unit = PanTiltUnit(emulator.port, timeout=2.0, retries=0, laser=AuxOutput("XO"))
         device = PanTiltDevice(unit)
         assert device.lost() is None
     with pytest.raises(DeviceError, match="serial link failed"):

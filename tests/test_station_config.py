@@ -28,6 +28,10 @@ product_id = 0x3218
 
 [pantilt]
 port = "/dev/serial/by-id/usb-FTDI-ptu"
+laser = "relay"
+relay_port = "/dev/serial/by-id/usb-1a86_USB_Serial-if00-port0"
+relay_on = "A00101A2"
+relay_off = "A00100A1"
 
 [sweep]
 mode = "step"
@@ -62,8 +66,13 @@ def test_the_simulated_rig_needs_no_devices() -> None:
                          ""), "video.right is required"),
     (lambda t: t.replace('device = "/dev/v4l/by-id/usb-cam-left-video-index0"', ""),
      "video.left: device is required"),
-    (lambda t: t.replace('port = "/dev/serial/by-id/usb-FTDI-ptu"', 'laser = "relay"'),
-     "relay_port, relay_on and relay_off are required"),
+    (lambda t: t.replace('relay_port = "/dev/serial/by-id/usb-1a86_USB_Serial-if00-port0"',
+                         ""), "relay_port, relay_on and relay_off are required"),
+    (lambda t: t.replace('laser = "relay"', ""), "pantilt.laser is required for a real rig"),
+    (lambda t: t.replace('laser = "relay"', 'laser = "aux"'),
+     "aux_command is required for laser = aux"),
+    (lambda t: t.replace('laser = "relay"', 'laser = "aux"\naux_command = "X O"'),
+     "pantilt.aux_command"),
     (lambda t: t.replace("tilt_end_deg = 14.0", ""), "give both tilt_start_deg and tilt_end"),
     (lambda t: t.replace("stripes = 600", "stripes = 1"), "sweep.stripes"),
     (lambda t: t.replace('mode = "step"', 'mode = "spiral"'), "sweep.mode"),

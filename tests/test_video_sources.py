@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from drivers.errors import DeviceError
-from drivers.pantilt import PanTiltUnit
+from drivers.pantilt import AuxOutput, PanTiltUnit
 from drivers.video import CapturedFrame, DropCounter, V4l2Source
 from processing.stripe_peaks import detect_stripe
 from sim.laser import DEFAULT_RIG, laser_light, laser_plane
@@ -150,8 +150,9 @@ def reader_sample_at(reader: RigStateReader, clock, seconds: float) -> RigSample
 
 def test_rig_state_follows_the_emulated_unit(tmp_path, clock):
     path = tmp_path / "rig.state"
-    with PtuEmulator(time_scale=5.0, clock=clock, sleep=clock.sleep) as emulator, \
-            PanTiltUnit(emulator.port, timeout=10.0) as unit, \
+    with PtuEmulator(time_scale=5.0, clock=clock, sleep=clock.sleep,
+                     aux_command="XO") as emulator, \
+            PanTiltUnit(emulator.port, timeout=10.0, laser=AuxOutput("XO")) as unit, \
             RigStateWriter(path, emulator.state, clock=clock) as _, \
             RigStateReader(path, sample_wait_s=0.0, clock=clock) as reader:
         unit.laser(True)

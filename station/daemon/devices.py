@@ -71,12 +71,13 @@ def still_device(config: StationConfig) -> StillDevice:
 
 def pantilt_device(config: StationConfig, home: StationHome) -> PanTiltDevice:
     settings = config.pantilt
-    if settings.laser == "relay":
+    command = config.laser_aux_command()
+    if command is None:
         laser: AuxOutput | SerialRelay = SerialRelay(settings.relay_port,
                                                      bytes.fromhex(settings.relay_on),
                                                      bytes.fromhex(settings.relay_off))
     else:
-        laser = AuxOutput(settings.aux_command)
+        laser = AuxOutput(command)
     unit = PanTiltUnit(ptu_port(config, home), settings.baudrate, laser=laser)
     return PanTiltDevice(unit, settings.laser_lease_s)
 

@@ -21,7 +21,8 @@ def cut_laser(config: StationConfig, home: StationHome) -> None:
     relay's off bytes on the relay's port, or the auxiliary output's off command on the
     unit's."""
     settings = config.pantilt
-    if settings.laser == "relay":
+    command = config.laser_aux_command()
+    if command is None:
         send_once(settings.relay_port, RELAY_BAUDRATE, bytes.fromhex(settings.relay_off))
     else:
-        send_once(ptu_port(config, home), settings.baudrate, encode(settings.aux_command, 0))
+        send_once(ptu_port(config, home), settings.baudrate, encode(command, 0))

@@ -61,12 +61,13 @@ class StillConfig(_Section):
 
 
 class PanTiltConfig(_Section):
-    """The pan/tilt unit's serial port and how its laser is switched."""
+    """The pan/tilt unit's serial port and how its laser is switched: named explicitly on a
+    real rig, since the unit's command set has no laser output of its own."""
 
     port: str = ""  # e.g. /dev/serial/by-id/usb-FTDI_...; empty on the simulated rig
     baudrate: int = Field(9600, gt=0)
-    laser: Literal["aux", "relay"] = "aux"
-    aux_command: str = "XO"
+    laser: Literal["aux", "relay"] | None = None  # None only on the simulated rig
+    aux_command: str | None = Field(None, pattern=r"^[A-Za-z]{1,4}$")
     relay_port: str = ""
     relay_on: str = ""  # hex bytes, e.g. "A00101A2"
     relay_off: str = ""
@@ -76,6 +77,10 @@ class PanTiltConfig(_Section):
     def _relay_settings(self) -> PanTiltConfig:
         if self.laser == "relay" and not (self.relay_port and self.relay_on and self.relay_off):
             raise ValueError("relay_port, relay_on and relay_off are required for laser = relay")
+        if self.laser == "aux" and not self.aux_command:
+            raise ValueError("aux_command is required for laser = aux: the command of the "
+                             "unit's output that switches the laser (the PTU command set has "
+                             "none of its own)")
         return self
 
 
@@ -108,6 +113,7 @@ class SimConfig(_Section):
     time_scale: float = Field(1.0, gt=0)
     still_size: tuple[int, int] = (768, 512)
     laser_origin_mm: tuple[float, float, float] = (0.0, -60.0, 700.0)
+    ptu_aux_command: str = Field("XO", pattern=r"^[A-Za-z]{1,4}$")  # the simulated output
     ptu_resolution_arcsec: float = Field(92.5714, gt=0)  # a PTU-D46 in half-step mode
     still_latency_s: float = Field(0.5, ge=0)
 
@@ -199,9 +205,24 @@ class StationConfig(_Section):
             raise ValueError(f"{simulated[0]} is simulated but there is no [sim] section")
         if self.sim is None and not self.pantilt.port:
             raise ValueError("pantilt.port is required for a real rig")
+        if self.sim is None and self.pantilt.laser is None:
+            raise ValueError('pantilt.laser is required for a real rig: "relay" (with '
+                             'relay_port, relay_on, relay_off) or "aux" (with the unit\'s '
+                             "aux_command)")
         if self.sim is None and self.calibration is None:
             raise ValueError("calibration is required for a real rig")
         return self
+
+    def laser_aux_command(self) -> str | None:
+        """The output command that switches the laser (``<command>1`` on, ``0`` off), or None
+        when a serial relay does: the configured one, else the simulated unit's own."""
+        if self.pantilt.laser == "relay":
+            return None
+        if self.pantilt.aux_command:
+            return self.pantilt.aux_command
+        if self.sim is None:  # refused on validation; kept for a model built unvalidated
+            raise ValueError("pantilt.aux_command is required")
+        return self.sim.ptu_aux_command
 
 
 DEFAULT_SCENE = "map-folds"  # what the embedded default rig scans: a folded map
