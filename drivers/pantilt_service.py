@@ -73,7 +73,9 @@ class PanTiltDevice:
         return {"pan_deg": list(self.unit.pan.limits_deg),
                 "tilt_deg": list(self.unit.tilt.limits_deg),
                 "pan_speed_deg_s": list(self.unit.pan.speed_limits_deg_s),
-                "tilt_speed_deg_s": list(self.unit.tilt.speed_limits_deg_s)}
+                "tilt_speed_deg_s": list(self.unit.tilt.speed_limits_deg_s),
+                "pan_resolution_deg": self.unit.pan.degrees(1),
+                "tilt_resolution_deg": self.unit.tilt.degrees(1)}
 
     def laser(self, on: bool, lease_s: float | None = None, lease: int | None = None,
               sent_at: float | None = None) -> dict[str, Any]:

@@ -76,13 +76,21 @@ def test_step_and_shoot_stops_at_every_stripe(station, tmp_path) -> None:
     assert summary["pairs"] == 12 and summary["points"] > 12 * 150
 
 
-def test_dry_run_lists_the_plan(station) -> None:
+def test_dry_run_lists_the_plan_checked_against_the_units_bounds(station) -> None:
     home, config, _ = station
     result = run_station(home, "sweep", "--config", str(config), "--dry-run")
     assert result.returncode == 0, result.stderr
-    plan = json.loads(result.stdout)["plan"]
+    listed = json.loads(result.stdout)
+    plan = listed["plan"]
     assert plan[0] == "Laser on=False" and plan[-1] == "CaptureStill"
     assert any(line.startswith("StreamStripes") for line in plan)
+    assert listed["unit"]["tilt_resolution_deg"] == pytest.approx(92.5714 / 3600)
+    # Two frames over the page would need a tilt speed the unit does not have.
+    refused = run_station(home, "sweep", "--config", str(config), "--dry-run", "--stripes", "2")
+    assert refused.returncode == 2
+    line = refused.stderr.strip().splitlines()[-1]
+    assert line.startswith("station: sweep: the continuous sweep's tilt speed") \
+        and "above the unit's highest" in line and "sweep at least" in line
 
 
 def test_a_driver_killed_mid_sweep_ends_the_sweep_with_the_laser_off(station, tmp_path) -> None:

@@ -59,6 +59,7 @@ from station.sweep.plan import (
     StreamStripes,
     stripe_at,
 )
+from station.sweep.plan_check import plan_problem
 
 log = logging.getLogger(__name__)
 SILENT_S = 1.2  # s without a heartbeat from a watched process ends the sweep
@@ -231,7 +232,7 @@ class SweepRun:
         self._started = time.monotonic()
         plan = list(plan)
         try:
-            self._check_speeds(plan)  # before anything moves or the laser goes on
+            self._check_plan(plan)  # before anything moves or the laser goes on
             for name in SIDES:
                 self.rig.cameras[name].call("start")
             for step in plan:
@@ -257,21 +258,13 @@ class SweepRun:
         points, weights, smoothed = self._smoother.finish()
         return SweepResult(StripeCloud(points, weights), smoothed, still[0], still[1], stats)
 
-    def _check_speeds(self, plan: list[Step]) -> None:
-        """A SweepError if a speed of the plan lies outside the bounds the unit reported
-        (``limits``; the unit would refuse it mid-sweep)."""
+    def _check_plan(self, plan: list[Step]) -> None:
+        """A SweepError if the plan asks what the unit cannot do (station.sweep.plan_check:
+        a speed outside the bounds it reported, stripes closer than its resolution)."""
         reply, _ = self.rig.pantilt.call("limits")
-        for step in plan:
-            if not isinstance(step, Speed):
-                continue
-            for axis, value in (("pan", step.pan_deg_s), ("tilt", step.tilt_deg_s)):
-                bounds = reply.result.get(f"{axis}_speed_deg_s")
-                if bounds is not None and not bounds[0] <= value <= bounds[1]:
-                    raise SweepError(
-                        f"the plan's {axis} speed {value:.4g}°/s is outside the unit's"
-                        f" {bounds[0]:.4g} .. {bounds[1]:.4g}°/s: change sweep.stripes or"
-                        " sweep.fps (a slower sweep needs more stripes per second), or sweep"
-                        " step by step (sweep.mode = \"step\")")
+        problem = plan_problem(plan, reply.result)
+        if problem:
+            raise SweepError(problem)
 
     def _check(self, stats: SweepStats) -> None:
         if self.abort.is_set():

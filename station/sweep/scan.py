@@ -3,7 +3,8 @@
 It connects to the running driver processes (``driver-left``, ``driver-right``,
 ``driver-still``, ``driver-pantilt``), executes the configured sweep plan with live stripe
 triangulation, and writes a scan bundle: the smoothed cloud coloured from the still image, the
-still image, calibration.json and scan.json. ``--dry-run`` lists the plan's steps instead.
+still image, calibration.json and scan.json. ``--dry-run`` lists the plan's steps instead,
+checked against the unit's bounds when its driver runs.
 Progress events go out on ``orchestrator.status``, and a ``swept`` event when the sweep has
 ended (laser off, still captured).
 """
@@ -32,13 +33,21 @@ from station.formats.scan_bundle_writer import scan_document, write_scan_bundle
 from station.formats.sweep_recorder import SweepRecorder
 from station.runtime.config import StationConfig, SweepConfig, config_or_default
 from station.runtime.home import DRIVERS, RIG_FORMAT, StationHome
-from station.runtime.sockets import RequestClient, StatusMonitor, StatusPublisher, open_socket
+from station.runtime.sockets import (
+    PeerTimeoutError,
+    RequestClient,
+    StatusMonitor,
+    StatusPublisher,
+    open_socket,
+)
 from station.runtime.waiting import wait_until
 from station.sweep.plan import describe, sweep_plan
+from station.sweep.plan_check import plan_problem
 from station.sweep.run import RigClients, SweepRun
 
 TRUTHS_WAIT_S = 120.0  # how long a sweep waits for a starting simulated rig's truths (a
 # full-size still takes a while to render on a busy machine)
+DRY_RUN_LIMITS_S = 3.0  # how long a dry run waits for the pan/tilt driver's unit bounds
 
 
 def _published(path: Path, clock: Callable[[], float], wait_s: float) -> Path:
@@ -168,6 +177,26 @@ def sweep_fps(config: StationConfig) -> float:
     return config.video["left"].fps * (config.sim.time_scale if config.sim else 1.0)
 
 
+def dry_run_plan(config: StationConfig, home: StationHome) -> dict[str, Any]:
+    """``station sweep --dry-run``: the plan's steps, checked against the bounds the running
+    pan/tilt driver reports of its unit (station.sweep.plan_check); a plan the unit cannot
+    run is an InputError naming what to change, before the laser ever goes on. Without a
+    running driver the plan is listed unchecked (``"unit": null``)."""
+    tilts = tilt_range(config, home)
+    plan = list(sweep_plan(config.sweep, tilts, config.video["left"].fps))
+    client = RequestClient(zmq.Context.instance(), home.endpoint("driver-pantilt", "control"),
+                           "dry-run", timeout_s=DRY_RUN_LIMITS_S, retries=0)
+    try:
+        limits: dict[str, Any] | None = client.call("limits")[0].result
+    except PeerTimeoutError:
+        limits = None
+    finally:
+        client.close()
+    if limits is not None and (problem := plan_problem(plan, limits)):
+        raise InputError("sweep", problem)
+    return {"plan": describe(plan), "tilt_range_deg": list(tilts), "unit": limits}
+
+
 def run_sweep(config_path: Path | None, home: StationHome, *, title: str,
               output: Path | None, recording: Path | None = None, mode: str | None = None,
               stripes: int | None = None, dry_run: bool = False) -> dict[str, Any]:
@@ -184,9 +213,7 @@ def run_sweep(config_path: Path | None, home: StationHome, *, title: str,
             raise InputError(f"--{first['loc'][0]}", first["msg"]) from None
         config = config.model_copy(update={"sweep": sweep})
     if dry_run:
-        tilts = tilt_range(config, home)
-        return {"plan": describe(sweep_plan(config.sweep, tilts, config.video["left"].fps)),
-                "tilt_range_deg": list(tilts)}
+        return dry_run_plan(config, home)
     if output is None:
         raise InputError("--output", "is required unless --dry-run")
     for path in (output, recording):
