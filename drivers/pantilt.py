@@ -5,12 +5,12 @@ Sec. 4) over a pyserial port. On connect it first synchronises with the unit: it
 delimiter and waits until the line has been quiet for ``SYNC_QUIET_S`` (a unit just powered
 prints its banner and runs its reset cycle, ``!T!T!P!P*``, which must not be taken for a
 reply), then drops what came. It turns echo off (``ED``) and feedback terse (``FT``), selects
-immediate execution (``I``), and only then switches the laser off, and reads each axis's
-resolution (``PR``/``TR``), position limits (``PN``/``PX``/``TN``/``TX``) and speed bounds
-(``PL``/``PU``/``TL``/``TU``). Replies are read
-as lines ended by CR or LF, with any echo of the command removed and the unit's asynchronous
-event markers (``!P``, ``!T``, ...; drivers.ptu_protocol) taken out wherever they fall and
-kept in ``events``.
+immediate execution (``I``), and only then switches the laser off, sets the step modes the
+configuration names (``W<P|T><mode>``, Sec. 4.8), and reads each axis's resolution
+(``PR``/``TR``), position limits (``PN``/``PX``/``TN``/``TX``) and speed bounds
+(``PL``/``PU``/``TL``/``TU``). Replies are read as lines ended by CR or LF, with any echo of
+the command removed and the unit's asynchronous event markers (``!P``, ``!T``, ...;
+drivers.ptu_protocol) taken out wherever they fall and kept in ``events``.
 
 The laser is switched through a serial relay (``SerialRelay``) or an output command that the
 configuration names (``AuxOutput``; the D46 command set has none of its own). ``close()``
@@ -37,6 +37,7 @@ from drivers.errors import DeviceError
 from drivers.ptu_protocol import (
     ASYNC_EVENTS,
     DELIMITERS,
+    STEP_MODES,
     PtuError,
     Reply,
     degrees_to_positions,
@@ -195,6 +196,7 @@ class PanTiltUnit:
         laser: AuxOutput | SerialRelay,
         motion_timeout: float = 120.0,
         retries: int = 2,
+        step_modes: dict[str, str] | None = None,
     ) -> None:
         self.path = port
         self.timeout = timeout
@@ -214,6 +216,8 @@ class PanTiltUnit:
             self.command("FT")
             self.command("I")
             self.laser(False)
+            for axis, mode in (step_modes or {}).items():
+                self._set_step_mode(axis, mode)
             self.pan = self._axis("pan", "P")
             self.tilt = self._axis("tilt", "T")
         except BaseException:
@@ -284,9 +288,12 @@ class PanTiltUnit:
 
     def position(self) -> tuple[float, float]:
         """Current pan and tilt in degrees, also while moving (``PP``/``TP`` queries)."""
-        pan = self.pan.degrees(self.command("PP").number)
-        tilt = self.tilt.degrees(self.command("TP").number)
-        return pan, tilt
+        return self.pan.degrees(self.command("PP").number), self.tilt_position()
+
+    def tilt_position(self) -> float:
+        """Current tilt in degrees (one ``TP`` query: half the commands of ``position``, for
+        a sweep that moves the tilt alone at a unit's limited command rate)."""
+        return self.tilt.degrees(self.command("TP").number)
 
     def laser(self, on: bool) -> None:
         """Switch the laser on or off."""
@@ -317,6 +324,18 @@ class PanTiltUnit:
         finally:
             if self._port is not None:
                 self._port.close()
+
+    def _set_step_mode(self, axis: str, mode: str) -> None:
+        """``W<P|T><F|H|Q|E|A>`` (Sec. 4.8); the axis's resolution is read afterwards, so the
+        station plans with what the unit then reports."""
+        command = "W" + {"pan": "P", "tilt": "T"}[axis] + STEP_MODES[mode]
+        try:
+            self.command(command)
+        except PtuError as exc:
+            raise DeviceError(self.path, f"the unit refused {mode} step mode on the {axis} "
+                              f"axis ({command}: {exc.message}); quarter and eighth step need "
+                              "firmware 2.12.8 or later, auto step 2.13.0: set "
+                              f"pantilt.{axis}_step_mode to a mode it has") from exc
 
     def _synchronise(self) -> None:
         """Send a bare delimiter (ending any half-received command) and drop whatever the

@@ -61,8 +61,14 @@ class PanTiltDevice:
         self.unit.set_speed(float(pan_deg_s), float(tilt_deg_s))
         return {}
 
-    def position(self) -> dict[str, Any]:
-        pan, tilt = self.unit.position()
+    def position(self, tilt_only: bool = False) -> dict[str, Any]:
+        """Pan and tilt (degrees) and whether the last move is still under way; with
+        ``tilt_only`` the tilt alone is read (a sweep at constant pan), and the pan reported
+        is the last target's."""
+        if tilt_only and self.target is not None:
+            pan, tilt = self.unit.pan.degrees(self.target[0]), self.unit.tilt_position()
+        else:
+            pan, tilt = self.unit.position()
         moving = self.target is not None and (
             abs(pan - self.unit.pan.degrees(self.target[0])) > self.unit.pan.degrees(0.5)
             or abs(tilt - self.unit.tilt.degrees(self.target[1])) > self.unit.tilt.degrees(0.5))

@@ -30,6 +30,9 @@ _NUMBER = re.compile(r"(?<![\w.^])[-+]?\d+(?:\.\d+)?(?!\w|\.\d)")
 ASYNC_EVENTS = {"!P": "pan limit hit", "!T": "tilt limit hit", "!D": "cable disconnected",
                 "#P": "pan position trigger", "#T": "tilt position trigger",
                 "$P": "pan speed trigger", "$T": "tilt speed trigger"}
+# Step modes (Sec. 4.8, ``W<P|T><letter>``): half step at power-on; quarter and eighth from
+# firmware 2.12.8, autostep (eighth-step positions at half-step speeds) from 2.13.0.
+STEP_MODES = {"full": "F", "half": "H", "quarter": "Q", "eighth": "E", "auto": "A"}
 _ASYNC_MARKER = re.compile("(?:" + "|".join(map(re.escape, ASYNC_EVENTS)) + ")(?![a-z])")
 
 

@@ -176,7 +176,8 @@ def run_rig(config: StationConfig, rig: SimulatedRigFiles, stop: threading.Event
                                  math.floor(pan_high * positions_per_degree)),
                      tilt_limits=(math.ceil(tilt_low * positions_per_degree),
                                   math.floor(tilt_high * positions_per_degree)),
-                     aux_command=config.laser_aux_command()) as emulator:
+                     aux_command=config.laser_aux_command(),
+                     command_s=sim.ptu_command_s) as emulator:
         temporary = rig.folder / f".{rig.ptu.name}.{os.getpid()}"
         temporary.unlink(missing_ok=True)
         temporary.symlink_to(emulator.port)

@@ -12,6 +12,10 @@ follows the PTU-D46 User's Manual (v2.14.0), Sec. 4:
 - ``PP``/``TP`` query the *current* position (interpolated while moving) and set the target
   (4.3.1); ``PR``/``TR`` resolution in arc-seconds per position (4.3.3); ``PN``/``PX``/``TN``/
   ``TX`` limits (4.3.4), enforced unless ``LD`` (4.3.5, ``LE``/``L``);
+- ``W<P|T><F|H|Q|E|A>`` step modes (4.8): the unit powers on in half step (at
+  ``pan_resolution``/``tilt_resolution``), and full, quarter, eighth or auto step rescale the
+  axis's positions, its limits included; speeds keep their numbers of positions/s
+  (a simplification: the real unit's autostep keeps half step's top speed);
 - ``PS``/``TS`` speed within ``PL``..``PU`` (4.4.2, 4.4.6), changeable on the fly;
   ``PA``/``TA`` acceleration and ``PB``/``TB`` base speed (4.4.4, 4.4.5): a move at or below
   the base speed starts and stops instantly, a faster one ramps up from the base speed and down
@@ -26,6 +30,10 @@ follows the PTU-D46 User's Manual (v2.14.0), Sec. 4:
   on a second pty (``relay_port``) switched by configured bytes; either one being on means
   the laser is on. Without ``aux_command`` the unit answers any output command as the real
   one does, "Illegal command".
+
+``command_s`` is the unit's time to take one command, in the unit's seconds: commands queue
+behind it, as on a D-series unit quoted at about 10 ASCII commands a second (0.1 s); the
+position a query reports is the one when the unit takes it, after the wait.
 
 Simplifications: a halt stops at once, and a new target or speed while moving starts a fresh
 profile from the current position at the base speed. ``time_scale`` runs the unit's clock
@@ -59,6 +67,9 @@ _ARGUMENT = re.compile(r"[+-]?\d+")
 Handler = Callable[[int | None], str]
 
 
+# Step modes (Sec. 4.8) by letter: the resolution relative to half step, the power-on mode.
+# Autostep counts positions as eighth steps.
+STEP_MODES = {"F": 2.0, "H": 1.0, "Q": 0.5, "E": 0.25, "A": 0.25}
 POWER_ON_OUTPUT = b"PTU-D46 emulator (sim.ptu_emulator), firmware 2.14.0\r\n!T!T!P!P*"
 
 
@@ -154,6 +165,17 @@ class Axis:
         self.origin, self.target, self.started = here, target, t
         self.profile = Profile.plan(abs(target - here), self.speed, self.base, self.accel)
 
+    def rescale(self, factor: float, t: float) -> None:
+        """A new step mode: positions ``factor`` times as fine, the axis stopped where it is
+        (in the new positions). Speeds, acceleration and speed bounds keep their numbers of
+        positions/s, so the same settings move the axis ``factor`` times slower."""
+        self.halt(t)
+        self.origin = float(round(self.origin * factor))
+        self.target = round(self.target * factor)
+        self.minimum = math.ceil(self.minimum * factor)
+        self.maximum = math.floor(self.maximum * factor)
+        self.resolution /= factor
+
     def halt(self, t: float) -> None:
         """Stop at the nearest position to where the axis is at time ``t``."""
         here = round(self.position(t))
@@ -176,11 +198,15 @@ class PtuEmulator:
         aux_command: str | None = None,
         relay_on: bytes | None = None,
         relay_off: bytes | None = None,
+        command_s: float = 0.0,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], object] | None = None,
     ) -> None:
         if not time_scale > 0:
             raise ValueError(f"time_scale must be positive, got {time_scale!r}")
+        if not command_s >= 0:
+            raise ValueError(f"command_s must not be negative, got {command_s!r}")
+        self.command_s = command_s
         if (relay_on is None) != (relay_off is None) or (
             relay_on is not None and (not relay_on or not relay_off or relay_on == relay_off)
         ):
@@ -193,6 +219,7 @@ class PtuEmulator:
         self._limits = True
         self._slaved = False
         self._aux_on = False
+        self._step_modes = {"Pan": "H", "Tilt": "H"}
         self._relay_on = False
         self._relay_bytes = (relay_on or b"", relay_off or b"")
         self._relay_buffer = b""
@@ -277,6 +304,8 @@ class PtuEmulator:
             self._write(bytes(echo))
             echo.clear()
             if token:
+                if self.command_s:  # the unit's own time to take a command (its command rate)
+                    self._sleep(self.command_s / self.time_scale)
                 reply = self._execute(token.decode("latin-1").upper())
                 token.clear()
                 self._write(reply.encode("latin-1") + b"\r\n")
@@ -337,6 +366,9 @@ class PtuEmulator:
         }
         if aux_command:
             table[aux_command] = self._aux
+        for prefix, axis in (("P", self._pan), ("T", self._tilt)):
+            for mode in STEP_MODES:
+                table["W" + prefix + mode] = _plain(partial(self._step_mode, axis, mode))
         for prefix, axis in (("P", self._pan), ("T", self._tilt)):
             table[prefix + "P"] = partial(self._position, axis)
             table[prefix + "S"] = partial(self._speed, axis)
@@ -430,6 +462,13 @@ class PtuEmulator:
         for letter, axis in (("P", self._pan), ("T", self._tilt)):
             if letter in axes:
                 axis.halt(t)
+        return "*"
+
+    def _step_mode(self, axis: Axis, mode: str) -> str:
+        """``W<axis><F|H|Q|E|A>`` (Sec. 4.8): full, half, quarter, eighth or auto step."""
+        current = self._step_modes[axis.name]
+        self._step_modes[axis.name] = mode
+        axis.rescale(STEP_MODES[current] / STEP_MODES[mode], self._unit_time(self._clock()))
         return "*"
 
     def _set(self, attribute: str, flag: bool) -> str:

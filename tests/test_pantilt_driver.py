@@ -264,3 +264,29 @@ def test_a_unit_switched_on_as_the_driver_connects_is_synchronised_first(clock, 
             assert [marker for _, marker in ptu.events] == ["!T", "!T", "!P", "!P"]
             assert ptu.pan.resolution == pytest.approx(185.1428)
             assert not emu.state().laser_on
+
+
+def test_step_modes_named_in_the_configuration_are_set_on_connect_and_read_back(emulator):
+    """Eighth step on the tilt axis (manual Sec. 4.8): its positions are a quarter of half
+    step's, its limits count four times as many, and the pan axis keeps its own."""
+    with PanTiltUnit(emulator.port, timeout=REPLY_TIMEOUT_S, laser=LASER,
+                     step_modes={"tilt": "eighth"}) as unit:
+        assert unit.tilt.resolution == pytest.approx(185.1428 / 4, abs=1e-4)
+        assert (unit.tilt.minimum, unit.tilt.maximum) == (-907 * 4, 604 * 4)
+        assert unit.pan.resolution == 185.1428
+        low = unit.tilt.speed_limits_deg_s[0]
+        assert low == pytest.approx(31 * 185.1428 / 4 / 3600)  # 0.40 deg/s: slow sweeps fit
+        unit.move_to(0.0, 10.0)
+        assert unit.position()[1] == pytest.approx(10.0, abs=unit.tilt.degrees(1))
+        assert emulator.state().tilt_deg == pytest.approx(10.0, abs=unit.tilt.degrees(1))
+
+
+def test_the_emulated_unit_takes_commands_at_its_command_rate(clock):
+    """At 0.1 s a command (about 10 a second, a D-series unit), ten queries take a second
+    of the unit's time, and the position a query reports is the one when it was taken."""
+    with PtuEmulator(clock=clock, sleep=clock.sleep, aux_command=AUX, command_s=0.1) as emu, \
+            PanTiltUnit(emu.port, timeout=REPLY_TIMEOUT_S, laser=LASER) as unit:
+        start = clock()
+        for _ in range(10):
+            unit.command("TP")
+        assert clock() - start == pytest.approx(1.0)

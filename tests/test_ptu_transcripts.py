@@ -10,6 +10,7 @@ from collections import deque
 import pytest
 
 import drivers.pantilt as pantilt
+from drivers.errors import DeviceError
 from drivers.pantilt import PanTiltUnit, SerialRelay
 from drivers.ptu_protocol import PtuError, split_async_events
 from processing.errors import InputError
@@ -142,3 +143,16 @@ def test_a_speed_below_the_units_lowest_is_refused_before_it_is_sent(ports) -> N
                                              r"outside the unit's 1\.594 \.\. 149\.2°/s"):
             unit.set_speed(10.0, 24 * 185.1428 / 3600.0)
         assert ports["unit"].written == sent
+
+
+def test_a_unit_without_microstepping_is_named_when_a_step_mode_is_asked_for(ports) -> None:
+    """Firmware before 2.12.8 has no quarter or eighth step: the connect fails with one line
+    naming the unit, the mode, the unit's answer and the key to change."""
+    ports["unit"] = ScriptedPort(POWER_ON, [*CONNECT[:4], (b"WTE ", b"! Illegal command\r\n")])
+    with pytest.raises(DeviceError) as caught:
+        PanTiltUnit("unit", timeout=2.0, laser=SerialRelay("relay", RELAY_ON, RELAY_OFF),
+                    step_modes={"tilt": "eighth"})
+    message = str(caught.value)
+    assert message.startswith("unit: the unit refused eighth step mode on the tilt axis "
+                              "(WTE: Illegal command)")
+    assert "pantilt.tilt_step_mode" in message and "\n" not in message

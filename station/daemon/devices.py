@@ -78,6 +78,7 @@ def pantilt_device(config: StationConfig, home: StationHome) -> PanTiltDevice:
                                                      bytes.fromhex(settings.relay_off))
     else:
         laser = AuxOutput(command)
-    unit = PanTiltUnit(ptu_port(config, home), settings.baudrate, laser=laser)
+    unit = PanTiltUnit(ptu_port(config, home), settings.baudrate, laser=laser,
+                       step_modes=settings.step_modes())
     return PanTiltDevice(unit, settings.laser_lease_s)
 

@@ -16,6 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from processing.errors import InputError
 
 VIDEO_NAMES = ("left", "right")
+StepMode = Literal["full", "half", "quarter", "eighth", "auto"]
 Section = TypeVar("Section", bound=BaseModel)
 
 
@@ -72,6 +73,15 @@ class PanTiltConfig(_Section):
     relay_on: str = ""  # hex bytes, e.g. "A00101A2"
     relay_off: str = ""
     laser_lease_s: float = Field(5.0, gt=0)  # the laser goes off unless renewed this often
+    # Step modes set on connect (PTU manual Sec. 4.8); None leaves the unit's own (half step
+    # at power-on).
+    pan_step_mode: StepMode | None = None
+    tilt_step_mode: StepMode | None = None
+
+    def step_modes(self) -> dict[str, str]:
+        """The step modes to set on connect, by axis."""
+        return {axis: mode for axis, mode in (("pan", self.pan_step_mode),
+                                              ("tilt", self.tilt_step_mode)) if mode}
 
     @model_validator(mode="after")
     def _relay_settings(self) -> PanTiltConfig:
@@ -114,7 +124,8 @@ class SimConfig(_Section):
     still_size: tuple[int, int] = (768, 512)
     laser_origin_mm: tuple[float, float, float] = (0.0, -60.0, 700.0)
     ptu_aux_command: str = Field("XO", pattern=r"^[A-Za-z]{1,4}$")  # the simulated output
-    ptu_resolution_arcsec: float = Field(92.5714, gt=0)  # a PTU-D46 in half-step mode
+    ptu_resolution_arcsec: float = Field(185.1428, gt=0)  # a PTU-D46 in half step (power-on)
+    ptu_command_s: float = Field(0.1, ge=0)  # the unit's time per command (~10 commands/s)
     still_latency_s: float = Field(0.5, ge=0)
 
 
@@ -226,6 +237,9 @@ class StationConfig(_Section):
 
 
 DEFAULT_SCENE = "map-folds"  # what the embedded default rig scans: a folded map
+# Quarter steps (0.0257°) let the simulated D46 sweep 640 stripes over a page at 30 fps: in
+# its power-on half step, its lowest speed (31 positions/s, 1.59°/s) is too fast for that.
+SIMULATED_TILT_STEP_MODE = "quarter"
 
 
 def simulated_config(scene: str = DEFAULT_SCENE, time_scale: float = 1.0,
@@ -233,6 +247,7 @@ def simulated_config(scene: str = DEFAULT_SCENE, time_scale: float = 1.0,
     """A configuration whose every device is simulated."""
     return StationConfig(video={n: VideoConfig(source="sim") for n in VIDEO_NAMES},
                          still=StillConfig(transport="sim"),
+                         pantilt=PanTiltConfig(tilt_step_mode=SIMULATED_TILT_STEP_MODE),
                          sweep=SweepConfig(**sweep),
                          sim=SimConfig(scene=scene, time_scale=time_scale))
 
@@ -240,9 +255,12 @@ def simulated_config(scene: str = DEFAULT_SCENE, time_scale: float = 1.0,
 def simulated_rig_toml(scene: str, *, stripes: int, time_scale: float = 1.0,
                        still_size: tuple[int, int] = (768, 512), backgrounds: int = 4,
                        still_latency_s: float = 0.5, mode: str = "continuous",
-                       top_level: str = "") -> str:
+                       top_level: str = "",
+                       tilt_step_mode: str | None = SIMULATED_TILT_STEP_MODE) -> str:
     """A station.toml whose rig is the simulator scanning ``scene``; ``top_level`` holds extra
-    top-level keys (e.g. ``workers = 2``)."""
+    top-level keys (e.g. ``workers = 2``); a ``tilt_step_mode`` of None leaves the emulated
+    unit in its power-on half step."""
+    step_mode = f'tilt_step_mode = "{tilt_step_mode}"' if tilt_step_mode else ""
     return f"""{top_level}
 [sim]
 scene = "{scene}"
@@ -258,6 +276,9 @@ source = "sim"
 
 [still]
 transport = "sim"
+
+[pantilt]
+{step_mode}
 
 [sweep]
 mode = "{mode}"

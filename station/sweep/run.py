@@ -63,7 +63,8 @@ from station.sweep.plan_check import plan_problem
 
 log = logging.getLogger(__name__)
 SILENT_S = 1.2  # s without a heartbeat from a watched process ends the sweep
-POSITION_POLL_S = 0.2  # two commands (PP, TP) a poll: 10 commands/s, what a D-series unit takes
+POSITION_POLL_S = 0.2  # at most two commands (PP, TP) a poll: within the ~10 commands/s that a
+# D-series unit takes; while streaming one (TP), leaving room for the laser's commands
 FRAME_WAIT_S = 5.0
 SIDES = ("left", "right")
 
@@ -400,7 +401,8 @@ class SweepRun:
             self._check(stats)
             now = time.monotonic()
             if now >= next_poll:
-                reply, _ = self.rig.pantilt.call("position")
+                # Streaming moves the tilt alone: one query a poll at the unit's command rate.
+                reply, _ = self.rig.pantilt.call("position", tilt_only=process)
                 if process and "tilt_deg" in reply.result:  # at the time the driver read it
                     read_at = float(reply.result.get("time", time.monotonic()))
                     self._positions.append((read_at, float(reply.result["tilt_deg"])))
