@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import serial
 
+from drivers.device_identity import ptu_identity
 from drivers.errors import DeviceError
 from drivers.ptu_protocol import (
     ASYNC_EVENTS,
@@ -220,6 +221,7 @@ class PanTiltUnit:
                 self._set_step_mode(axis, mode)
             self.pan = self._axis("pan", "P")
             self.tilt = self._axis("tilt", "T")
+            self.identity = ptu_identity(self.command("V").text)
         except BaseException:
             with contextlib.suppress(Exception):
                 self.close()

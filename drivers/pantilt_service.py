@@ -49,7 +49,7 @@ class PanTiltDevice:
             return checked
         return {"laser": self.laser, **{name: lease_checked(handler) for name, handler in {
             "move": self.move, "speed": self.speed, "position": self.position,
-            "limits": self.limits}.items()}}
+            "limits": self.limits, "identity": self.unit.identity.as_dict}.items()}}
 
     def move(self, pan_deg: float, tilt_deg: float) -> dict[str, Any]:
         self.unit.move_to(float(pan_deg), float(tilt_deg), wait=False)

@@ -21,6 +21,7 @@ from drivers.ptp.container import (
     PtpError,
     PtpProtocolError,
     code_name,
+    iso_date_time,
 )
 from drivers.ptp.session import PtpSession
 from drivers.ptp.transport import PtpTimeout, PtpTransport, UsbTransport
@@ -44,6 +45,7 @@ class CapturedImage:
     format_code: int
     width: int | None = None
     height: int | None = None
+    captured: str | None = None  # the camera's own capture time (ISO 8601), if it gave one
 
 
 class StillCamera:
@@ -115,7 +117,8 @@ class StillCamera:
             self.session.request(OperationCode.DeleteObject, (handle,))
         return CapturedImage(data=data, filename=info.filename, format_code=info.object_format,
                              width=info.image_pix_width or None,
-                             height=info.image_pix_height or None)
+                             height=info.image_pix_height or None,
+                             captured=iso_date_time(info.capture_date))
 
     def _wait_for_image(self, transaction_id: int, timeout_s: float) -> tuple[int, ObjectInfo]:
         """The handle and ObjectInfo of the first non-folder object the capture adds."""

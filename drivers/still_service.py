@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from drivers.device_identity import ptp_identity
 from drivers.still_camera import StillCamera
 from station.runtime.sockets import Handler
 
@@ -22,13 +23,18 @@ class StillDevice:
         self.captures = 0
 
     def handlers(self) -> dict[str, Handler]:
-        return {"capture": self.capture}
+        return {"capture": self.capture, "identity": self.identity}
+
+    def identity(self) -> dict[str, str]:
+        """The camera's make, model, serial number and firmware (its DeviceInfo)."""
+        return ptp_identity(self.camera.device_info).as_dict()
 
     def capture(self, timeout_s: float | None = None) -> tuple[dict[str, Any], bytes]:
         image = self.camera.capture(self.timeout_s if timeout_s is None else float(timeout_s))
         self.captures += 1
         return ({"filename": image.filename, "format_code": image.format_code,
-                 "width": image.width, "height": image.height, "bytes": len(image.data)},
+                 "width": image.width, "height": image.height, "bytes": len(image.data),
+                 "captured": image.captured},
                 image.data)
 
     def idle_timeout(self) -> float:

@@ -26,12 +26,15 @@ import stat
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Protocol
 
 import cv2
 import numpy as np
 
+from drivers.device_identity import SYSFS, v4l2_identity
 from drivers.errors import DeviceError
+from station.formats.device_record import DeviceIdentity
 
 V4L2_EXPOSURE_MANUAL = 1  # V4L2_CID_EXPOSURE_AUTO menu value (videodev2.h)
 FPS_TOLERANCE = 0.01  # relative difference between the requested and the device's frame rate
@@ -54,6 +57,7 @@ class FrameSource(Protocol):
     """A camera delivering frames of ``width`` x ``height`` pixels at ``fps`` per second."""
 
     name: str  # the device for people: its path, or what stands in for it
+    identity: DeviceIdentity  # what the device says it is (drivers.device_identity)
     width: int
     height: int
     fps: float
@@ -112,14 +116,16 @@ class V4l2Source(FrameSource):
     off, and a setting left as None keeps the device's current fixed value. ``fourcc`` is the
     pixel format (None keeps the device's), ``buffers`` the driver's buffer count. The device
     must deliver ``width`` x ``height`` at ``fps`` (measured), else DeviceError.
-    ``capture`` opens the device (OpenCV's V4L2 backend; a test passes a stand-in).
+    ``capture`` opens the device (OpenCV's V4L2 backend; a test passes a stand-in); ``sysfs``
+    is where the kernel describes it (drivers.device_identity).
     """
 
     def __init__(self, path: str | os.PathLike[str], width: int = 640, height: int = 480,
                  fps: float = 30.0, exposure: float | None = None, gain: float | None = None,
                  white_balance_k: float | None = None, fourcc: str | None = "YUYV",
                  buffers: int = 4,
-                 capture: Callable[[str, int], Any] = cv2.VideoCapture) -> None:
+                 capture: Callable[[str, int], Any] = cv2.VideoCapture,
+                 sysfs: Path = SYSFS) -> None:
         self.path = os.fspath(path)
         self.name = self.path
         self.width, self.height, self.fps = width, height, fps
@@ -134,6 +140,7 @@ class V4l2Source(FrameSource):
         except OSError as exc:
             raise DeviceError(self.path, f"cannot access it ({exc.strerror})") from exc
         self.device = os.path.realpath(self.path)
+        self.identity = v4l2_identity(self.path, sysfs)
         self._on = "" if self.device == self.path else f" on {self.device}"
         if not stat.S_ISCHR(mode):
             raise DeviceError(self.path, f"not a video device ({self.device} is not a character "

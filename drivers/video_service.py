@@ -43,7 +43,8 @@ class VideoDevice:
         self.socket.sndtimeo = SEND_TIMEOUT_MS
 
     def handlers(self) -> dict[str, Handler]:
-        return {"start": self.start, "stop": self.stop, "info": self.info}
+        return {"start": self.start, "stop": self.stop, "info": self.info,
+                "identity": self.source.identity.as_dict}
 
     def start(self) -> dict[str, Any]:
         """Stream from the next frame on; frames the device queued while stopped are dropped

@@ -17,9 +17,10 @@ import tifffile
 
 from processing.icc_profile import srgb_icc_profile
 from processing.metadata_text import ascii_form
-from processing.xmp_packet import XMP_TAG
+from processing.xmp_packet import XMP_TAG, CameraRecord
 
 ARTIST_TAG = 315
+MAKE_TAG, MODEL_TAG = 271, 272  # of the scanner or camera that captured the image (TIFF 6)
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,7 @@ class TiffProvenance:
     created: datetime
     artist: str | None = None
     xmp: bytes | None = None  # an XMP packet (processing.xmp_packet)
+    camera: CameraRecord | None = None  # the still camera that captured the page
 
 
 def quantize(image: np.ndarray, bits: int) -> np.ndarray:
@@ -53,6 +55,11 @@ def write_archival_tiff(
     extratags = []
     if provenance.artist:
         extratags.append((ARTIST_TAG, "s", 0, ascii_form(provenance.artist), True))
+    camera = provenance.camera
+    for tag, value in ((MAKE_TAG, camera.make if camera else ""),
+                       (MODEL_TAG, camera.model if camera else "")):
+        if value:
+            extratags.append((tag, "s", 0, ascii_form(value), True))
     if provenance.xmp:
         extratags.append((XMP_TAG, "B", len(provenance.xmp), provenance.xmp, True))
     options: dict[str, object] = {}

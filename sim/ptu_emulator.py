@@ -70,6 +70,8 @@ Handler = Callable[[int | None], str]
 # Step modes (Sec. 4.8) by letter: the resolution relative to half step, the power-on mode.
 # Autostep counts positions as eighth steps.
 STEP_MODES = {"F": 2.0, "H": 1.0, "Q": 0.5, "E": 0.25, "A": 0.25}
+# The V reply (Sec. 4.5.5), shaped as the D46's: the controller, its firmware, the maker.
+VERSION_TEXT = "Pan-Tilt Controller v2.14.0, emulated by sim.ptu_emulator"
 POWER_ON_OUTPUT = b"PTU-D46 emulator (sim.ptu_emulator), firmware 2.14.0\r\n!T!T!P!P*"
 
 
@@ -362,7 +364,7 @@ class PtuEmulator:
             "L": _plain(self._limit_mode),
             "LE": _plain(partial(self._set, "_limits", True)),
             "LD": _plain(partial(self._set, "_limits", False)),
-            "V": _plain(lambda: "* Pan-Tilt Controller emulator (PTU-D46 command set)"),
+            "V": _plain(lambda: f"* {VERSION_TEXT}"),
         }
         if aux_command:
             table[aux_command] = self._aux

@@ -36,6 +36,7 @@ from sim.laser import (
 from sim.ptu_emulator import PtuState
 from sim.scene import Scene
 from sim.scenes import make_scene
+from station.formats.device_record import DeviceIdentity
 
 SIGMAS = 5.0  # laser_light's reach across the plane, in beam standard deviations
 MARGIN_MM = 1e-3  # float32 rounding allowance of the coarse distance bound
@@ -110,6 +111,7 @@ class SimulatedVideoSource(FrameSource):
         if not (fps > 0 and time_scale > 0):
             raise ValueError(f"{name}: fps and time_scale must be positive")
         self.name = name
+        self.identity = DeviceIdentity(make="Scan station", model="Simulated video camera")
         self.rig = rig
         self.view = stripe_view(make_scene(scene) if isinstance(scene, str) else scene,
                                 camera, rig)

@@ -36,6 +36,8 @@ CONNECT = [
     (b"TX ", b"* 604\r\n"),
     (b"TL ", b"* 31\r\n"),
     (b"TU ", b"* 2902\r\n"),
+    (b"V ", b"* Pan-Tilt Controller v2.14.0, (C)1988-2006 DPerception, Inc., All Rights "
+            b"Reserved\r\n"),
 ]
 
 

@@ -40,7 +40,9 @@ def test_capture_downloads_and_deletes_the_image():
         first = camera.capture(timeout_s=WAIT_S)
         assert sim.objects == {}
         second = camera.capture(timeout_s=WAIT_S)
-    assert first == CapturedImage(PNG, "IMG_0001.PNG", ObjectFormat.PNG, 640, 480)
+    # The capture time is the camera's own clock (its DateTime property), in ISO 8601.
+    assert first == CapturedImage(PNG, "IMG_0001.PNG", ObjectFormat.PNG, 640, 480,
+                                  "2026-01-01T12:00:00")
     assert second.filename == "IMG_0002.PNG" and second.data == PNG
 
 
@@ -52,7 +54,8 @@ def test_data_phase_reassembly(size, packet_size):
             StillCamera(sim.transport) as camera:
         image = camera.capture(timeout_s=WAIT_S)
         assert set(sim.objects) == {1}
-    assert image == CapturedImage(tiff, "IMG_0001.TIF", ObjectFormat.TIFF, None, None)
+    assert image == CapturedImage(tiff, "IMG_0001.TIF", ObjectFormat.TIFF, None, None,
+                                  "2026-01-01T12:00:00")
 
 
 def test_busy_camera_is_asked_again():

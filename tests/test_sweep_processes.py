@@ -53,6 +53,12 @@ def test_a_continuous_sweep_produces_a_bundle_true_to_the_surface(station, tmp_p
                                                         "scan.json", "still.png"]
     scan = json.loads((bundle / "scan.json").read_text())
     assert scan["format"] == "scanstation-scan/1" and scan["title"] == "Curl"
+    # The devices as they reported themselves, and the still camera's own capture time.
+    assert scan["devices"]["still"] == {"make": "Scan station", "model": "Simulated still camera",
+                                        "serial": "SIM-0001", "firmware": "1.0"}
+    assert scan["devices"]["pantilt"]["firmware"] == "2.14.0"
+    assert scan["devices"]["left"]["model"] == "Simulated video camera"
+    assert scan["still_captured"] == "2026-01-01T12:00:00"
     cloud = trimesh.load(bundle / "cloud.ply", process=False)
     points = np.asarray(cloud.vertices, dtype=np.float64)
     assert len(points) > 40 * 150

@@ -10,6 +10,7 @@ terminating null, then UCS-2 little-endian characters; the empty string is the s
 
 from __future__ import annotations
 
+import re
 import struct
 from dataclasses import dataclass
 from enum import IntEnum
@@ -191,6 +192,22 @@ def unpack_container(data: bytes | memoryview) -> Container:
     except ValueError:
         raise PtpProtocolError(f"unknown container type {kind}") from None
     return Container(container_type, code, transaction_id, bytes(data[HEADER_SIZE:]))
+
+
+_DATE_TIME = re.compile(r"(\d{4})(\d{2})(\d{2})T(\d{2})(\d{2})(\d{2})(\.\d)?(Z|[+-]\d{4})?")
+
+
+def iso_date_time(text: str) -> str | None:
+    """A PTP DateTime string (ISO 15740 Sec. 5.3.5: ``YYYYMMDDThhmmss[.s][Z|+hhmm]``, the
+    camera's clock) in ISO 8601 extended form; None for an empty or malformed one."""
+    found = _DATE_TIME.fullmatch(text.strip())
+    if found is None:
+        return None
+    year, month, day, hour, minute, second, tenths, zone = found.groups()
+    iso = f"{year}-{month}-{day}T{hour}:{minute}:{second}{tenths or ''}"
+    if zone and zone != "Z":
+        zone = f"{zone[:3]}:{zone[3:]}"
+    return iso + (zone or "")
 
 
 def pack_string(text: str) -> bytes:

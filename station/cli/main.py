@@ -25,7 +25,7 @@ from station.runtime.privacy import make_private
 COMMAND_MODULES = {
     "process": "process", "simulate": "simulate", "demo": "demo", "calibrate": "calibrate",
     "reconstruct": "reconstruct", "sweep": "sweep", "keys": "keys", "reprocess": "reprocess",
-    "config": "config",
+    "config": "config", "hardware": "hardware",
     "up": "station_control", "down": "station_control", "status": "station_control",
     "scan": "station_control", "jobs": "station_control", "retry": "station_control",
     "cancel": "station_control", "console": "station_control",

@@ -157,6 +157,15 @@ def add_sweep_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--dry-run", action="store_true", help="list the plan and exit")
 
 
+def add_hardware_parser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("hardware", help="open each configured device and report it",
+                                   parents=[home_option()])
+    parser.add_argument("action", choices=("check",),
+                        help="check: what each device is, and what is wrong with it")
+    parser.add_argument("--config", type=Path, required=True, help="station TOML file")
+    parser.add_argument("--json", action="store_true", help="one JSON object per device")
+
+
 def add_daemon_parsers(subparsers: argparse._SubParsersAction) -> None:
     home = [home_option()]
     up = subparsers.add_parser("up", help="start the whole station in the foreground",
@@ -245,6 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_reconstruct_parser(commands)
     add_driver_parsers(commands)
     add_sweep_parser(commands)
+    add_hardware_parser(commands)
     add_daemon_parsers(commands)
     keys = commands.add_parser("keys", help="make a CURVE key pair for remote workers",
                                parents=home)

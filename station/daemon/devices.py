@@ -41,24 +41,27 @@ def process_name(name: str) -> str:
     return f"driver-{name}"
 
 
-def video_device(config: StationConfig, home: StationHome, name: str,
-                 context: zmq.Context) -> VideoDevice:
+def video_source(config: StationConfig, home: StationHome, name: str) -> FrameSource:
+    """The camera ``name`` of the configuration, opened."""
     if name not in config.video:
         raise InputError("--name", f"no video.{name} in the configuration")
     settings = config.video[name]
     if settings.source == "v4l2":
-        source: FrameSource = V4l2Source(settings.device, settings.width, settings.height,
-                                         settings.fps, exposure=settings.exposure,
-                                         gain=settings.gain,
-                                         white_balance_k=settings.white_balance_k,
-                                         fourcc=settings.fourcc, buffers=settings.buffers)
-    else:
-        source = simulator.simulated_video_source(config, name, home.sim_rig)
-    return VideoDevice(process_name(name), name, source,
+        return V4l2Source(settings.device, settings.width, settings.height, settings.fps,
+                          exposure=settings.exposure, gain=settings.gain,
+                          white_balance_k=settings.white_balance_k, fourcc=settings.fourcc,
+                          buffers=settings.buffers)
+    return simulator.simulated_video_source(config, name, home.sim_rig)
+
+
+def video_device(config: StationConfig, home: StationHome, name: str,
+                 context: zmq.Context) -> VideoDevice:
+    return VideoDevice(process_name(name), name, video_source(config, home, name),
                        home.endpoint(process_name(name), "frames"), context)
 
 
-def still_device(config: StationConfig) -> StillDevice:
+def still_camera(config: StationConfig) -> StillCamera:
+    """The configured still camera, opened (its DeviceInfo checked, a session open)."""
     settings = config.still
     if settings.transport == "usb":
         camera = StillCamera.over_usb(settings.vendor_id, settings.product_id, settings.serial)
@@ -66,10 +69,15 @@ def still_device(config: StationConfig) -> StillDevice:
         camera = StillCamera(simulator.simulated_still_transport(config),
                              name="simulated still camera")
     camera.open()
-    return StillDevice(camera, settings.capture_timeout_s)
+    return camera
 
 
-def pantilt_device(config: StationConfig, home: StationHome) -> PanTiltDevice:
+def still_device(config: StationConfig) -> StillDevice:
+    return StillDevice(still_camera(config), config.still.capture_timeout_s)
+
+
+def pantilt_unit(config: StationConfig, home: StationHome) -> PanTiltUnit:
+    """The configured pan/tilt unit, connected (laser off, step modes set, axes read)."""
     settings = config.pantilt
     command = config.laser_aux_command()
     if command is None:
@@ -78,7 +86,9 @@ def pantilt_device(config: StationConfig, home: StationHome) -> PanTiltDevice:
                                                      bytes.fromhex(settings.relay_off))
     else:
         laser = AuxOutput(command)
-    unit = PanTiltUnit(ptu_port(config, home), settings.baudrate, laser=laser,
+    return PanTiltUnit(ptu_port(config, home), settings.baudrate, laser=laser,
                        step_modes=settings.step_modes())
-    return PanTiltDevice(unit, settings.laser_lease_s)
 
+
+def pantilt_device(config: StationConfig, home: StationHome) -> PanTiltDevice:
+    return PanTiltDevice(pantilt_unit(config, home), config.pantilt.laser_lease_s)

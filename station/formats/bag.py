@@ -27,6 +27,7 @@ import numpy as np
 from processing.mesh_previews import over_white
 from processing.metadata_text import metadata_line, review_line
 from station import __version__
+from station.formats.device_record import DeviceIdentity
 from station.formats.image_header import check_image_size
 from station.runtime.atomic_files import StagedFolder
 
@@ -88,6 +89,7 @@ def bag_info(scan: dict[str, object], report: dict[str, object] | None = None
         info["Internal-Sender-Description"] = metadata_line(str(scan["notes"]))
     if scan.get("reprocessed_from"):
         info["Reprocessed-From"] = str(scan["reprocessed_from"])
+    info |= device_fields(scan)
     report = report or {}
     if report.get("review"):
         info["Review-Required"] = "yes"
@@ -97,6 +99,24 @@ def bag_info(scan: dict[str, object], report: dict[str, object] | None = None
         info["Native-PPI"] = f"{native['median']:g} (from {native['min']:g} to {native['max']:g})"
         info["Output-PPI"] = f"{report['output_ppi']:g}"
     return info
+
+
+DEVICE_FIELDS = {"still": "Still-Camera", "left": "Video-Camera-Left",
+                 "right": "Video-Camera-Right", "pantilt": "Pan-Tilt-Unit"}
+
+
+def device_fields(scan: dict[str, object]) -> dict[str, str]:
+    """bag-info.txt lines for the devices that made the scan (scan.json ``devices``), each as
+    the device reported itself, and the still camera's own capture time."""
+    fields: dict[str, str] = {}
+    devices = scan.get("devices")
+    if isinstance(devices, dict):
+        for name, field in DEVICE_FIELDS.items():
+            if isinstance(devices.get(name), dict):
+                fields[field] = metadata_line(DeviceIdentity.from_dict(devices[name]).line())
+    if scan.get("still_captured"):
+        fields["Still-Captured"] = str(scan["still_captured"])
+    return fields
 
 
 def restoration_report(restored: Path) -> dict[str, object]:

@@ -22,8 +22,9 @@ from processing.metadata_text import metadata_line, review_line
 from processing.pipeline import RestoreOptions, RestoreResult, restore
 from processing.ply_writer import write_mesh_ply
 from processing.tiff_writer import TiffProvenance, quantize, write_archival_tiff
-from processing.xmp_packet import xmp_packet
+from processing.xmp_packet import CameraRecord, xmp_packet
 from station import __version__
+from station.formats.device_record import DeviceIdentity
 from station.formats.scan_bundle import ScanBundle, load_bundle
 
 SOFTWARE = f"scanstation {__version__}"
@@ -56,6 +57,19 @@ def _write_png(path: Path, image: np.ndarray) -> None:
         raise OSError(f"{path}: cannot write PNG")
 
 
+def still_camera_record(scan: dict[str, object]) -> CameraRecord | None:
+    """The still camera of scan.json's ``devices`` and its ``still_captured`` time, for the
+    TIFF's Make and Model tags and its XMP; None when the scan names neither."""
+    devices = scan.get("devices")
+    still = devices.get("still") if isinstance(devices, dict) else None
+    identity = DeviceIdentity.from_dict(still) if isinstance(still, dict) else DeviceIdentity()
+    captured = str(scan.get("still_captured") or "")
+    if not (identity.as_dict() or captured):
+        return None
+    return CameraRecord(make=metadata_line(identity.make), model=metadata_line(identity.model),
+                        serial=metadata_line(identity.serial), captured=captured)
+
+
 def _write_outputs(
     staging: Path, bundle: ScanBundle, result: RestoreResult, options: RestoreOptions,
     save_intermediates: bool,
@@ -73,11 +87,13 @@ def _write_outputs(
     created = datetime.now().astimezone()
     operator = bundle.scan.get("operator")
     artist = metadata_line(operator) if isinstance(operator, str) else None
+    camera = still_camera_record(bundle.scan)
     provenance = TiffProvenance(
         description=description, software=SOFTWARE, created=created, artist=artist,
         xmp=xmp_packet(title=title, identifier=str(bundle.scan["scan_id"]),
                        description=description, software=SOFTWARE, created=created,
-                       creator=artist),
+                       creator=artist, camera=camera),
+        camera=camera,
     )
     pixels = quantize(result.image, bundle.bit_depth)
     write_archival_tiff(staging / "restored.tif", pixels, result.dpi, provenance)

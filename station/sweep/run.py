@@ -105,6 +105,7 @@ class SweepResult:
     still: bytes
     still_filename: str
     stats: SweepStats
+    still_captured: str | None = None  # the still camera's own capture time, ISO 8601
 
 
 @dataclass
@@ -229,7 +230,7 @@ class SweepRun:
         """Run ``plan``; the laser is off afterwards whatever happened."""
         stats = SweepStats()
         intake = _Intake(self.fps)
-        still: tuple[bytes, str] | None = None
+        still: tuple[bytes, str, str | None] | None = None
         self._started = time.monotonic()
         plan = list(plan)
         try:
@@ -257,7 +258,8 @@ class SweepRun:
         check_stripes_found(stats, self.min_stripe_fraction)
         stats.seconds = time.monotonic() - self._started
         points, weights, smoothed = self._smoother.finish()
-        return SweepResult(StripeCloud(points, weights), smoothed, still[0], still[1], stats)
+        return SweepResult(StripeCloud(points, weights), smoothed, still[0], still[1], stats,
+                           still[2])
 
     def _check_plan(self, plan: list[Step]) -> None:
         """A SweepError if the plan asks what the unit cannot do (station.sweep.plan_check:
@@ -429,11 +431,14 @@ class SweepRun:
                 self._process(pair, stats)
                 deadline = time.monotonic() + FRAME_WAIT_S
 
-    def _capture_still(self) -> tuple[bytes, str]:
+    def _capture_still(self) -> tuple[bytes, str, str | None]:
+        """The still's bytes, the camera's file name and its capture time, if it gave one."""
         reply, payload = self.rig.still.call("capture", timeout_s=60.0)
         if payload is None:
             raise SweepError("the still camera returned no image")
-        return bytes(payload), str(reply.result.get("filename", "still.png"))
+        captured = reply.result.get("captured")
+        return (bytes(payload), str(reply.result.get("filename", "still.png")),
+                str(captured) if captured else None)
 
     def _progress(self, stats: SweepStats, expected: int = 0) -> dict[str, Any]:
         elapsed = time.monotonic() - self._started

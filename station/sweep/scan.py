@@ -127,6 +127,14 @@ def cloud_colours(points: np.ndarray, still_camera: Camera, still: bytes) -> np.
     return colours
 
 
+def device_identities(rig: RigClients) -> dict[str, dict[str, str]]:
+    """What each device of the rig says it is (drivers.device_identity), for scan.json's
+    ``devices``: ``left``, ``right``, ``still`` and ``pantilt``."""
+    clients = {"left": rig.cameras["left"], "right": rig.cameras["right"], "still": rig.still,
+               "pantilt": rig.pantilt}
+    return {name: dict(client.call("identity")[0].result) for name, client in clients.items()}
+
+
 def scan_to_bundle(config: StationConfig, home: StationHome, publisher: StatusPublisher, *,
                    scan_id: str, title: str, output: Path, recording: Path | None = None,
                    abort: threading.Event | None = None, also_watched: tuple[str, ...] = (),
@@ -140,6 +148,7 @@ def scan_to_bundle(config: StationConfig, home: StationHome, publisher: StatusPu
     rig = connect(zmq.Context.instance(), home, also_watched)
     recorder = SweepRecorder(recording, cameras) if recording else None
     try:
+        devices = device_identities(rig)
         run = SweepRun(rig, (cameras["left"], cameras["right"]), fps,
                        progress=lambda data: publisher.event("progress", scan_id=scan_id,
                                                              **data),
@@ -164,7 +173,9 @@ def scan_to_bundle(config: StationConfig, home: StationHome, publisher: StatusPu
     colours = cloud_colours(points, cameras["still"], result.still)
     suffix = image_suffix(result.still, "the still camera's picture")
     scan = scan_document(scan_id, title, source="sweep", mode=config.sweep.mode,
-                         sweep=result.stats.as_dict(),
+                         sweep=result.stats.as_dict(), devices=devices,
+                         **({"still_captured": result.still_captured}
+                            if result.still_captured else {}),
                          **{k: v for k, v in scan_fields.items() if v is not None})
     bundle = write_scan_bundle(output, scan, cameras, result.still, suffix, points, colours)
     extra = {"recording": str(recording)} if recording else {}
