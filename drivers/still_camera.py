@@ -1,7 +1,13 @@
 """The station's still camera over PTP: session, capture and download (ISO 15740).
 
 A capture is InitiateCapture, then the ObjectAdded event naming the new object, then
-GetObjectInfo and GetObject (and DeleteObject when the camera's card should stay empty).
+GetObjectInfo and GetObject (and DeleteObject when the camera's card should stay empty). The
+events may come in either order: a Nikon body sends CaptureComplete before ObjectAdded, so
+CaptureComplete without an object only fails the capture when no ObjectAdded follows within
+``OBJECT_AFTER_COMPLETE_S``. A Canon EOS body has no InitiateCapture: it is put in remote mode
+on open and captures with its vendor operations (drivers.ptp.canon_eos). Which of the two a
+camera gets is decided from its DeviceInfo; one that offers neither is refused on open, naming
+what it lacks.
 """
 
 from __future__ import annotations
@@ -12,6 +18,7 @@ from dataclasses import dataclass
 from types import TracebackType
 
 from drivers.errors import DeviceError
+from drivers.ptp.canon_eos import EosOperation, eos_objects, is_canon_eos
 from drivers.ptp.container import (
     DeviceInfo,
     EventCode,
@@ -26,14 +33,12 @@ from drivers.ptp.container import (
 from drivers.ptp.session import PtpSession
 from drivers.ptp.transport import PtpTimeout, PtpTransport, UsbTransport
 
-REQUIRED_OPERATIONS = (
-    OperationCode.OpenSession,
-    OperationCode.CloseSession,
-    OperationCode.GetObjectInfo,
-    OperationCode.GetObject,
-    OperationCode.InitiateCapture,
-)
+SESSION_OPERATIONS = (OperationCode.OpenSession, OperationCode.CloseSession,
+                      OperationCode.GetObject)
+PTP_CAPTURE_OPERATIONS = (OperationCode.InitiateCapture, OperationCode.GetObjectInfo)
 SIZE_UNKNOWN = 0xFFFFFFFF
+OBJECT_AFTER_COMPLETE_S = 2.0  # how long an ObjectAdded may follow CaptureComplete (Nikon)
+EOS_POLL_S = 0.1  # how often a Canon EOS body is asked for its events during a capture
 
 
 @dataclass(frozen=True)
@@ -48,6 +53,17 @@ class CapturedImage:
     captured: str | None = None  # the camera's own capture time (ISO 8601), if it gave one
 
 
+def capture_method(info: DeviceInfo) -> str:
+    """How a camera of this DeviceInfo takes a picture: "ptp" (InitiateCapture), "canon-eos"
+    (its vendor operations), or "" when it offers neither."""
+    operations = info.operations_supported
+    if all(op in operations for op in PTP_CAPTURE_OPERATIONS):
+        return "ptp"
+    if is_canon_eos(info.vendor_extension_id, operations):
+        return "canon-eos"
+    return ""
+
+
 class StillCamera:
     """A PTP still camera; ``open`` (or ``with``) checks it and opens the session."""
 
@@ -59,6 +75,7 @@ class StillCamera:
         self.delete_after_download = delete_after_download
         self.session = PtpSession(transport, timeout_s=timeout_s, busy_timeout_s=busy_timeout_s)
         self.device_info: DeviceInfo | None = None
+        self.capture_method = ""  # "ptp" (InitiateCapture) or "canon-eos", once open
 
     @classmethod
     def over_usb(cls, vendor_id: int, product_id: int, serial_number: str | None = None, *,
@@ -68,14 +85,22 @@ class StillCamera:
         return cls(transport, name=transport.label, **options)
 
     def open(self) -> DeviceInfo:
-        """GetDeviceInfo, check the operations a capture needs, OpenSession."""
+        """GetDeviceInfo, choose how this camera captures, OpenSession (and remote mode on a
+        Canon EOS body)."""
         info = DeviceInfo.unpack(self.session.request(OperationCode.GetDeviceInfo).data)
-        missing = [code_name(OperationCode, op) for op in REQUIRED_OPERATIONS
+        self.capture_method = capture_method(info)
+        missing = [code_name(OperationCode, op) for op in SESSION_OPERATIONS
                    if op not in info.operations_supported]
-        if missing:
+        if not self.capture_method or missing:
+            lacks = ", ".join(missing) if missing else (
+                "InitiateCapture (0x100E) or the Canon EOS remote release (0x910F with "
+                "GetEvent 0x9116)")
             raise DeviceError(self.name, f"{info.manufacturer} {info.model} does not support "
-                                         f"{', '.join(missing)}")
+                                         f"{lacks}: the station cannot take pictures with it")
         self.session.open_session(self.session_id)
+        if self.capture_method == "canon-eos":
+            self.session.request(EosOperation.SetRemoteMode, (1,))
+            self.session.request(EosOperation.SetEventMode, (1,))
         self.device_info = info
         return info
 
@@ -104,7 +129,10 @@ class StillCamera:
             self.close()
 
     def capture(self, timeout_s: float = 30.0) -> CapturedImage:
-        """Take one picture and download it; ``timeout_s`` bounds the wait for ObjectAdded."""
+        """Take one picture and download it; ``timeout_s`` bounds the wait for the camera to
+        announce it."""
+        if self.capture_method == "canon-eos":
+            return self._capture_eos(timeout_s)
         while self.session.wait_event(0.0) is not None:
             pass
         started = self.session.request(OperationCode.InitiateCapture, (0, 0))
@@ -120,16 +148,48 @@ class StillCamera:
                              height=info.image_pix_height or None,
                              captured=iso_date_time(info.capture_date))
 
-    def _wait_for_image(self, transaction_id: int, timeout_s: float) -> tuple[int, ObjectInfo]:
-        """The handle and ObjectInfo of the first non-folder object the capture adds."""
+    def _capture_eos(self, timeout_s: float) -> CapturedImage:
+        """RemoteRelease, then GetEvent until the body announces the picture; download it
+        (and release a picture held for the host with TransferComplete)."""
+        self.session.request(EosOperation.GetEvent)  # what happened before is not this picture
+        self.session.request(EosOperation.RemoteRelease)
         deadline = time.monotonic() + timeout_s
+        while True:
+            events = self.session.request(EosOperation.GetEvent).data
+            pictures = [obj for obj in eos_objects(events)
+                        if obj.object_format != ObjectFormat.Association]
+            if pictures:
+                break
+            if time.monotonic() >= deadline:
+                raise PtpTimeout(f"{self.name}: the Canon EOS body announced no picture within "
+                                 f"{timeout_s:g} s of RemoteRelease")
+            time.sleep(EOS_POLL_S)
+        picture = pictures[0]
+        data = self.session.request(OperationCode.GetObject, (picture.handle,)).data
+        if picture.held_for_host:
+            self.session.request(EosOperation.TransferComplete, (picture.handle,))
+        elif self.delete_after_download:
+            self.session.request(OperationCode.DeleteObject, (picture.handle,))
+        if picture.size not in (SIZE_UNKNOWN, 0, len(data)):
+            raise PtpProtocolError(f"GetObject: {picture.filename} is {len(data)} bytes, the "
+                                   f"camera announced {picture.size}")
+        return CapturedImage(data=data, filename=picture.filename,
+                             format_code=picture.object_format)
+
+    def _wait_for_image(self, transaction_id: int, timeout_s: float) -> tuple[int, ObjectInfo]:
+        """The handle and ObjectInfo of the first non-folder object the capture adds; a
+        CaptureComplete of this capture ends the wait ``OBJECT_AFTER_COMPLETE_S`` later."""
+        deadline = time.monotonic() + timeout_s
+        completed = False
         while (remaining := deadline - time.monotonic()) > 0:
             event = self.session.wait_event(remaining)
             if event is None:
                 continue
             params = event.params
             if event.code == EventCode.CaptureComplete and params[:1] == (transaction_id,):
-                raise DeviceError(self.name, "capture completed without adding an image")
+                completed = True
+                deadline = min(deadline, time.monotonic() + OBJECT_AFTER_COMPLETE_S)
+                continue
             if event.code != EventCode.ObjectAdded:
                 continue
             if not params:
@@ -138,5 +198,7 @@ class StillCamera:
                 self.session.request(OperationCode.GetObjectInfo, (params[0],)).data)
             if info.object_format != ObjectFormat.Association:
                 return params[0], info
+        if completed:
+            raise DeviceError(self.name, "capture completed without adding an image")
         raise PtpTimeout(f"{self.name}: no ObjectAdded event within {timeout_s:g} s "
                          f"of InitiateCapture")

@@ -20,6 +20,13 @@ from collections.abc import Callable
 from types import TracebackType
 
 from drivers.errors import DeviceError
+from drivers.ptp.canon_eos import (
+    CANON_VENDOR_EXTENSION,
+    END_OF_EVENTS,
+    EosObject,
+    EosOperation,
+    object_added_record,
+)
 from drivers.ptp.container import (
     Container,
     ContainerType,
@@ -40,6 +47,8 @@ STORAGE_ID = 0x00010001
 DATE_TIME_PROPERTY = 0x5011
 POLL_S = 0.01
 DATA_OUT_WAIT_S = 0.2
+QUIRKS = frozenset({"canon-eos", "nikon-event-order", "session-left-open", "close-session-id-0",
+                    "split-events"})
 _NO_SESSION_OPERATIONS = (OperationCode.GetDeviceInfo, OperationCode.OpenSession)
 _FORMATS = (
     (b"\x89PNG\r\n\x1a\n", ObjectFormat.PNG, "PNG"),
@@ -109,6 +118,14 @@ class SimulatedPtpCamera:
     (width, height) reported in ObjectInfo, when known. ``clock`` (default ``time.monotonic``)
     times the captures; a test's fake clock makes a capture finish only when it is advanced.
     ``data_out_wait_s``: how long a command with a data-out phase waits for its data.
+
+    ``quirks`` plays what real bodies do that the standard does not say (QUIRKS):
+    ``canon-eos`` is a Canon EOS body (vendor extension 11, no InitiateCapture nor
+    CaptureComplete; RemoteRelease and GetEvent records instead, drivers.ptp.canon_eos);
+    ``nikon-event-order`` sends CaptureComplete before ObjectAdded; ``session-left-open`` starts
+    with the session of a run that crashed still open; ``close-session-id-0`` answers
+    CloseSession with transaction id 0; ``split-events`` sends each event in two interrupt
+    transfers.
     """
 
     def __init__(self, capture_image: Callable[[], bytes], *, capture_latency_s: float = 0.5,
@@ -116,9 +133,14 @@ class SimulatedPtpCamera:
                  image_size: tuple[int, int] | None = None, serial_number: str = "SIM-0001",
                  emit_events: bool = True, busy_requests: int = 0,
                  clock: Callable[[], float] = time.monotonic,
-                 data_out_wait_s: float = DATA_OUT_WAIT_S) -> None:
+                 data_out_wait_s: float = DATA_OUT_WAIT_S,
+                 quirks: frozenset[str] = frozenset()) -> None:
         if time_scale <= 0 or packet_size <= 0:
             raise ValueError("time_scale and packet_size must be positive")
+        if unknown := sorted(set(quirks) - QUIRKS):
+            raise ValueError(f"unknown quirk {unknown[0]!r}; choose from {sorted(QUIRKS)}")
+        self.quirks = frozenset(quirks)
+        self._eos_records: list[bytes] = []
         self.capture_image = capture_image
         self.capture_delay_s = capture_latency_s / time_scale
         self._clock = clock
@@ -133,8 +155,9 @@ class SimulatedPtpCamera:
         self.objects: dict[int, tuple[ObjectInfo, bytes]] = {}
         self.link = MemoryLink()
         self.transport = MemoryTransport(self.link)
-        self._session_id = 0
-        self._last_transaction_id = 0
+        self._session_id = 1 if "session-left-open" in self.quirks else 0
+        self._last_transaction_id = 57 if self._session_id else 0  # where the crashed run was
+        self._resync = False
         self._next_handle = 1
         self._capture_due: float | None = None
         self._capture_transaction_id = 0
@@ -150,6 +173,15 @@ class SimulatedPtpCamera:
             OperationCode.GetDevicePropValue: self._get_device_prop_value,
             OperationCode.SetDevicePropValue: self._set_device_prop_value,
         }
+        if "canon-eos" in self.quirks:
+            del self._handlers[OperationCode.InitiateCapture]
+            self._handlers.update({
+                EosOperation.RemoteRelease: self._initiate_capture,
+                EosOperation.SetRemoteMode: self._accept,
+                EosOperation.SetEventMode: self._accept,
+                EosOperation.GetEvent: self._eos_get_event,
+                EosOperation.TransferComplete: self._accept,
+            })
         self._thread = threading.Thread(target=self._run, name="simulated PTP camera",
                                         daemon=True)
 
@@ -203,13 +235,19 @@ class SimulatedPtpCamera:
             self.busy_answers += 1
         if data is not None:
             self._send_data(command, data)
+        transaction_id = command.transaction_id
+        if command.code == OperationCode.CloseSession and "close-session-id-0" in self.quirks:
+            transaction_id = 0
         self.link.bulk_in.put(Container.with_params(
-            ContainerType.RESPONSE, code, command.transaction_id, answer_params).pack())
+            ContainerType.RESPONSE, code, transaction_id, answer_params).pack())
 
     def _answer(self, command: Container, params: tuple[int, ...]) -> Answer:
         """Response code, response parameters and data-in bytes (or None) for a command."""
         handler = self._handlers.get(command.code)
+        if command.code == OperationCode.GetDeviceInfo and command.transaction_id == 0:
+            return self._get_device_info(params, 0)  # asked before any session, or anew
         if command.code == OperationCode.OpenSession and self._session_id:
+            self._resync = True  # a host taking the session over counts from its own ids
             return ResponseCode.SessionAlreadyOpen, (self._session_id,), None
         if not self._session_id:
             if handler is None:
@@ -219,6 +257,9 @@ class SimulatedPtpCamera:
             if command.transaction_id != 0:
                 return ResponseCode.InvalidTransactionID, (), None
             return handler(params, command.transaction_id)
+        if self._resync:
+            self._resync = False
+            self._last_transaction_id = command.transaction_id - 1
         if command.transaction_id != self._last_transaction_id % 0xFFFFFFFE + 1:
             return ResponseCode.InvalidTransactionID, (), None
         self._last_transaction_id = command.transaction_id
@@ -247,9 +288,13 @@ class SimulatedPtpCamera:
             self.link.bulk_in.put(b"")
 
     def _post_event(self, code: int, *params: int) -> None:
-        if self.emit_events:
-            self.link.interrupt.put(
-                Container.with_params(ContainerType.EVENT, code, 0, params).pack())
+        if not self.emit_events:
+            return
+        packed = Container.with_params(ContainerType.EVENT, code, 0, params).pack()
+        if "split-events" in self.quirks:
+            self.link.interrupt.put(packed[:7])
+            packed = packed[7:]
+        self.link.interrupt.put(packed)
 
     def _finish_capture(self) -> None:
         data = self.capture_image()
@@ -266,18 +311,37 @@ class SimulatedPtpCamera:
             capture_date=self.date_time, modification_date=self.date_time)
         self.objects[handle] = (info, data)
         self._capture_due = None
-        self._post_event(EventCode.ObjectAdded, handle)
-        self._post_event(EventCode.CaptureComplete, self._capture_transaction_id)
+        if "canon-eos" in self.quirks:
+            self._eos_records.append(object_added_record(EosObject(
+                handle, object_format, len(data), info.filename, held_for_host=False)))
+        elif "nikon-event-order" in self.quirks:
+            self._post_event(EventCode.CaptureComplete, self._capture_transaction_id)
+            self._post_event(EventCode.ObjectAdded, handle)
+        else:
+            self._post_event(EventCode.ObjectAdded, handle)
+            self._post_event(EventCode.CaptureComplete, self._capture_transaction_id)
+
+    def _accept(self, params: tuple[int, ...], transaction_id: int) -> Answer:
+        return ResponseCode.OK, (), None
+
+    def _eos_get_event(self, params: tuple[int, ...], transaction_id: int) -> Answer:
+        """GetEvent: the records since the last call, then the end record."""
+        records, self._eos_records = self._eos_records, []
+        return ResponseCode.OK, (), b"".join(records) + END_OF_EVENTS
 
     def _get_device_info(self, params: tuple[int, ...], transaction_id: int) -> Answer:
         formats = (ObjectFormat.PNG, ObjectFormat.TIFF, ObjectFormat.EXIF_JPEG)
+        eos = "canon-eos" in self.quirks
         info = DeviceInfo(
-            standard_version=100, vendor_extension_id=0, vendor_extension_version=0,
+            standard_version=100, vendor_extension_id=CANON_VENDOR_EXTENSION if eos else 0,
+            vendor_extension_version=200 if eos else 0,
             vendor_extension_desc="", functional_mode=0,
             operations_supported=tuple(sorted(self._handlers)),
-            events_supported=(EventCode.ObjectAdded, EventCode.CaptureComplete),
+            events_supported=(EventCode.ObjectAdded,) if eos else (EventCode.ObjectAdded,
+                                                                   EventCode.CaptureComplete),
             device_properties_supported=(DATE_TIME_PROPERTY,), capture_formats=formats,
-            image_formats=formats, manufacturer="Scan station", model="Simulated still camera",
+            image_formats=formats, manufacturer="Scan station",
+            model="Simulated Canon EOS body" if eos else "Simulated still camera",
             device_version="1.0", serial_number=self.serial_number)
         return ResponseCode.OK, (), info.pack()
 

@@ -64,6 +64,6 @@ def test_the_simulated_rig_reports_every_device(tmp_path, capsys):
     assert found["video.left"]["frame"] == "640x480"
     assert found["still"]["identity"] == ("Scan station Simulated still camera, serial "
                                           "SIM-0001, firmware 1.0")
-    assert "InitiateCapture (0x100E)" in found["still"]["capture operations"]
+    assert found["still"]["capture"] == "InitiateCapture (standard PTP)"
     assert found["pantilt"]["tilt arc-seconds a position"] == pytest.approx(92.5714)
     assert found["pantilt"]["laser"] == "output XO"

@@ -117,9 +117,10 @@ def test_session_errors():
         session.open_session(7)
         with pytest.raises(PtpError, match="session 7 is already open"):
             session.open_session()
+        # A session left open (by a run that crashed) is taken over, as libgphoto2 does.
         other_host = PtpSession(sim.transport)
-        with pytest.raises(PtpResponseError, match="SessionAlreadyOpen"):
-            other_host.open_session()
+        other_host.open_session()
+        assert other_host.is_open
         with pytest.raises(PtpResponseError, match="InvalidObjectHandle"):
             session.request(OperationCode.GetObjectInfo, (42,))
         with pytest.raises(PtpResponseError,

@@ -4,6 +4,10 @@ A transaction is a command, an optional data phase (out or in) and a response, a
 same transaction id. OpenSession (and GetDeviceInfo outside a session) uses transaction id 0;
 inside a session the ids run 1, 2, ... and wrap from 0xFFFFFFFE back to 1. A device answering
 DeviceBusy is asked again, as a new transaction, with growing pauses until a deadline.
+
+Real cameras bend this: a session left open by an earlier run answers OpenSession with
+SessionAlreadyOpen (taken as open), some answer Open/CloseSession with transaction id 0 (taken
+as the answer), and an event may arrive split over interrupt transfers (joined by its length).
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from drivers.ptp.transport import PtpTimeout, PtpTransport
 
 LAST_TRANSACTION_ID = 0xFFFFFFFE
 MAX_BUSY_PAUSE_S = 0.5
+_SESSION_OPERATIONS = (OperationCode.OpenSession, OperationCode.CloseSession)
 
 
 class PtpResponseError(PtpError):
@@ -66,6 +71,7 @@ class PtpSession:
         self._next_transaction_id = 0
         self._abandoned: set[int] = set()
         self._pending = b""
+        self._pending_event = b""
 
     @property
     def is_open(self) -> bool:
@@ -78,7 +84,13 @@ class PtpSession:
             raise ValueError(f"a session id is a non-zero u32, not {session_id}")
         if self.is_open:
             raise PtpError(f"OpenSession: session {self.session_id} is already open on this host")
-        self.request(OperationCode.OpenSession, (session_id,))
+        try:
+            self.request(OperationCode.OpenSession, (session_id,))
+        except PtpResponseError as error:
+            if error.code != ResponseCode.SessionAlreadyOpen:
+                raise
+            # A session left open by a run that ended without closing it (a crash, a pulled
+            # cable): the camera goes on in it, as libgphoto2 lets it.
         self.session_id = session_id
         self._next_transaction_id = 1
 
@@ -109,11 +121,19 @@ class PtpSession:
             pause = min(2.0 * pause, MAX_BUSY_PAUSE_S)
 
     def wait_event(self, timeout_s: float) -> Container | None:
-        """The next event from the interrupt pipe, or None when none comes within ``timeout_s``."""
-        raw = self.transport.event(timeout_s)
-        if raw is None:
-            return None
-        event = unpack_container(raw)
+        """The next event from the interrupt pipe, or None when none comes within ``timeout_s``;
+        an event split over interrupt transfers is joined by its length field."""
+        deadline = time.monotonic() + timeout_s
+        raw = self._pending_event
+        while len(raw) < 4 or len(raw) < container_length(raw):
+            part = self.transport.event(max(deadline - time.monotonic(), 0.0))
+            if part is None:
+                self._pending_event = raw
+                return None
+            raw += part
+        length = container_length(raw)
+        self._pending_event = raw[length:]
+        event = unpack_container(raw[:length])
         if event.kind is not ContainerType.EVENT:
             raise PtpProtocolError(f"interrupt pipe carried a {event.kind.name.lower()} "
                                    f"container, not an event")
@@ -157,6 +177,9 @@ class PtpSession:
         while True:
             container = self._read_container(timeout_s)
             received = container.transaction_id
+            if received == 0 and operation in _SESSION_OPERATIONS and \
+                    container.kind is ContainerType.RESPONSE:
+                return container  # some cameras answer Open/CloseSession with id 0
             if received != transaction_id and received in self._abandoned:
                 if container.kind is ContainerType.RESPONSE:
                     self._abandoned.discard(received)

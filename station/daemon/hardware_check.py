@@ -24,7 +24,6 @@ from typing import Any
 import zmq
 
 from drivers.device_identity import ptp_identity
-from drivers.ptp.container import OperationCode, code_name
 from processing.errors import InputError, StationError
 from station import simulator
 from station.daemon.devices import pantilt_unit, still_camera, video_source
@@ -32,6 +31,8 @@ from station.runtime.config import VIDEO_NAMES, StationConfig
 from station.runtime.home import DRIVERS, StationHome
 from station.runtime.sockets import StatusMonitor
 
+CAPTURE_METHODS = {"ptp": "InitiateCapture (standard PTP)",
+                   "canon-eos": "Canon EOS RemoteRelease and GetEvent"}
 LISTEN_S = 1.5  # how long the check listens for a running station's drivers
 RIG_READY_S = 120.0  # the longest wait for the simulated rig to start
 
@@ -148,12 +149,8 @@ def _video(config: StationConfig, home: StationHome, name: str) -> dict[str, Any
 def _still(config: StationConfig) -> dict[str, Any]:
     camera = still_camera(config)
     try:
-        info = camera.device_info
-        operations = set(info.operations_supported) if info else set()
-        capture = [code_name(OperationCode, code) for code in (
-            OperationCode.InitiateCapture, OperationCode.GetObjectInfo, OperationCode.GetObject)
-            if code in operations]
-        return {"identity": ptp_identity(info).line(), "capture operations": capture}
+        return {"identity": ptp_identity(camera.device_info).line(),
+                "capture": CAPTURE_METHODS[camera.capture_method]}
     finally:
         camera.close()
 
