@@ -5,12 +5,14 @@ real bodies through a whole capture."""
 from __future__ import annotations
 
 import json
+import struct
 from pathlib import Path
 
 import pytest
 
 from drivers.ptp.canon_eos import EosObject, eos_objects, object_added_record
 from drivers.ptp.container import DeviceInfo, EventCode, OperationCode
+from drivers.ptp.transport import cancel_transaction
 from drivers.still_camera import StillCamera, capture_method
 from sim.ptp_camera import SimulatedPtpCamera
 
@@ -72,3 +74,34 @@ def test_each_quirk_of_real_bodies_runs_through_a_capture(quirks):
         assert first.filename != second.filename
         assert camera.capture_method == ("canon-eos" if "canon-eos" in quirks else "ptp")
         assert not camera.session.is_open
+
+
+class ControlPipe:
+    """A camera's control pipe: records class requests, answers Get Device Status with
+    DeviceBusy ``busy`` times, then OK."""
+
+    def __init__(self, busy: int) -> None:
+        self.busy = busy
+        self.requests: list[tuple[int, int, bytes | None]] = []
+
+    def __call__(self, request_type, request, value, index, data_or_length):
+        self.requests.append((request_type, request,
+                              None if isinstance(data_or_length, int) else data_or_length))
+        if request == 0x67:
+            code = 0x2019 if self.busy > 0 else 0x2001
+            self.busy -= 1
+            return struct.pack("<HH", 4, code)
+        return 0
+
+
+def test_a_timed_out_transaction_is_cancelled_with_the_still_image_class_request():
+    pipe = ControlPipe(busy=2)
+    assert cancel_transaction(pipe, 0, 0x1234, pause_s=0.0) == "cancelled"
+    assert pipe.requests[0] == (0x21, 0x64, struct.pack("<HI", 0x4001, 0x1234))
+    assert [request for _, request, _ in pipe.requests[1:]] == [0x67, 0x67, 0x67]
+
+
+def test_a_camera_that_stays_busy_after_a_cancel_is_reset():
+    pipe = ControlPipe(busy=10**6)
+    assert cancel_transaction(pipe, 0, 7, settle_s=0.05, pause_s=0.001) == "reset"
+    assert pipe.requests[-1] == (0x21, 0x66, None)

@@ -163,6 +163,7 @@ class PtpSession:
         except PtpTimeout as error:
             self._abandoned.add(transaction_id)
             self._pending = b""
+            self.transport.cancel(transaction_id)  # so the camera stops waiting on it too
             raise PtpTimeout(f"{code_name(OperationCode, operation)}: {error}") from None
         if container.kind is not ContainerType.RESPONSE:
             raise PtpProtocolError(f"{code_name(OperationCode, operation)}: expected a response, "

@@ -10,8 +10,12 @@ from __future__ import annotations
 
 import contextlib
 import math
+import struct
+import time
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from types import TracebackType
+from typing import Any
 
 import usb.core
 import usb.util
@@ -49,6 +53,11 @@ class PtpTransport(ABC):
     @abstractmethod
     def close(self) -> None:
         """Release the device; closing twice is harmless."""
+
+    def cancel(self, transaction_id: int) -> None:
+        """Tell the device that the host gave up on ``transaction_id`` (a transport without
+        a control channel has nothing to tell)."""
+        return None
 
     def __enter__(self) -> PtpTransport:
         return self
@@ -99,6 +108,32 @@ def find_usb_device(vendor_id: int, product_id: int, serial_number: str | None,
     if len(matches) > 1:
         raise DeviceError(label, f"{len(matches)} USB devices match; configure the serial number")
     return matches[0]
+
+
+# USB Still Image Capture Device class requests (PIMA 15740's USB transport, Sec. 5.2)
+CANCEL_REQUEST, DEVICE_RESET_REQUEST, GET_DEVICE_STATUS = 0x64, 0x66, 0x67
+CLASS_OUT, CLASS_IN = 0x21, 0xA1  # class requests to the interface, host to device and back
+CANCELLATION_CODE = 0x4001
+STATUS_OK = 0x2001
+STATUS_POLL_S = 0.05
+ControlTransfer = Callable[..., Any]
+
+
+def cancel_transaction(control: ControlTransfer, interface: int, transaction_id: int,
+                       settle_s: float = 2.0, pause_s: float = STATUS_POLL_S) -> str:
+    """Cancel Request for ``transaction_id``, then Get Device Status until the device says OK
+    within ``settle_s``; a device that does not is reset (Device Reset Request). Returns what
+    was done: "cancelled" or "reset"."""
+    control(CLASS_OUT, CANCEL_REQUEST, 0, interface,
+            struct.pack("<HI", CANCELLATION_CODE, transaction_id))
+    deadline = time.monotonic() + settle_s
+    while time.monotonic() < deadline:
+        status = bytes(control(CLASS_IN, GET_DEVICE_STATUS, 0, interface, 20))
+        if len(status) >= 4 and struct.unpack_from("<H", status, 2)[0] == STATUS_OK:
+            return "cancelled"
+        time.sleep(pause_s)
+    control(CLASS_OUT, DEVICE_RESET_REQUEST, 0, interface, None)
+    return "reset"
 
 
 def _endpoint(interface: usb.core.Interface, direction: int,
@@ -194,6 +229,16 @@ class UsbTransport(PtpTransport):
             return None
         except usb.core.USBError as error:
             raise self._usb_failure("event read", error) from None
+
+    def cancel(self, transaction_id: int) -> None:
+        """The class's Cancel Request, then its device status until the camera is ready
+        again, else its Device Reset (``cancel_transaction``)."""
+        if self._device is None:
+            return
+        try:
+            cancel_transaction(self._device.ctrl_transfer, self._interface, transaction_id)
+        except usb.core.USBError as error:
+            raise self._usb_failure("cancel request", error) from None
 
     def close(self) -> None:
         """Release the interface and the device handle."""
