@@ -4,6 +4,8 @@ ptpy writes, byte for byte where ptpy writes the same bytes."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import construct
 import ptpy.ptp
 import ptpy.transports.usb
@@ -12,13 +14,13 @@ import pytest
 from drivers.ptp.container import (
     Container,
     ContainerType,
-    ObjectFormat,
     ObjectInfo,
     OperationCode,
     iso_date_time,
     unpack_container,
 )
 from tests.test_camera_bodies import recorded_device_info
+from tests.test_ptp_container import OBJECT_INFO
 
 
 class PtpyUsb(ptpy.transports.usb.USBTransport, ptpy.ptp.PTP):
@@ -67,20 +69,14 @@ def test_the_recorded_eos_device_info_is_the_same_bytes_in_ptpy(ptpy_defs):
     assert ptpy_defs._DeviceInfo.build(parsed) == ours
 
 
-def test_object_info_reads_the_same_both_ways(ptpy_defs):
-    info = ObjectInfo(
-        storage_id=0x00010001, object_format=ObjectFormat.EXIF_JPEG, protection_status=0,
-        object_compressed_size=5_123_456, thumb_format=ObjectFormat.EXIF_JPEG,
-        thumb_compressed_size=10_000, thumb_pix_width=160, thumb_pix_height=120,
-        image_pix_width=5184, image_pix_height=3456, image_bit_depth=24, parent_object=0,
-        association_type=0, association_desc=0, sequence_number=0, filename="IMG_0042.JPG",
-        capture_date="20261217T183005", modification_date="20261217T183005", keywords="")
-    parsed = ptpy_defs._ObjectInfo.parse(info.pack())
+def test_object_info_is_the_same_bytes_in_ptpy(ptpy_defs):
+    """A Cyrillic file name and dates with tenths of a second, as ptpy writes them."""
+    info = dataclasses.replace(OBJECT_INFO, modification_date=OBJECT_INFO.capture_date)
+    ours = info.pack()
+    parsed = ptpy_defs._ObjectInfo.parse(ours)
     assert (parsed.Filename, parsed.ImagePixWidth, parsed.ObjectCompressedSize) == (
-        "IMG_0042.JPG", 5184, 5_123_456)
-    assert parsed.CaptureDate.isoformat() == iso_date_time(info.capture_date)
-    # ptpy writes dates with tenths of a second; the project reads them.
-    back = ObjectInfo.unpack(ptpy_defs._ObjectInfo.build(parsed))
-    assert back.capture_date == "20261217T183005.0"
-    assert iso_date_time(back.capture_date) == "2026-12-17T18:30:05.0"
-    assert back.filename == info.filename and back.image_pix_height == 3456
+        "Карта_01.TIF", 3072, 123456)
+    assert parsed.CaptureDate.isoformat(timespec="milliseconds")[:21] == \
+        iso_date_time(info.capture_date)
+    assert ptpy_defs._ObjectInfo.build(parsed) == ours
+    assert ObjectInfo.unpack(ptpy_defs._ObjectInfo.build(parsed)) == info
