@@ -67,6 +67,7 @@ _ARGUMENT = re.compile(r"[+-]?\d+")
 Handler = Callable[[int | None], str]
 
 
+SPEED_FLOOR = 31  # positions/s: the lowest lower speed bound a D46 accepts (Sec. 4.4.6)
 # Step modes (Sec. 4.8) by letter: the resolution relative to half step, the power-on mode.
 # Autostep counts positions as eighth steps.
 STEP_MODES = {"F": 2.0, "H": 1.0, "Q": 0.5, "E": 0.25, "A": 0.25}
@@ -431,11 +432,14 @@ class PtuEmulator:
         return "*"
 
     def _setting(self, axis: Axis, attribute: str, sentence: str, value: int | None) -> str:
-        """Acceleration, base speed and speed bounds: query, or set to a positive value."""
+        """Acceleration, base speed and speed bounds: query, or set to a positive value; the
+        lower speed bound no lower than the motors' floor (Sec. 4.4.6)."""
         if value is None:
             return self._answer(axis, attribute, sentence)
         if value <= 0:
             return "! Illegal argument"
+        if attribute == "lower" and value < SPEED_FLOOR:
+            return f"! Motor speed cannot be less than {SPEED_FLOOR} pos/sec"
         setattr(axis, attribute, value)
         return "*"
 

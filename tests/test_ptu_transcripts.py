@@ -1,19 +1,23 @@
 """The pan/tilt driver against byte-for-byte exchanges with a unit, through a scripted port that
 knows nothing of the project's emulator: a unit just powered (banner, reset cycle, echo on), an
-asynchronous limit marker glued onto a reply, and an error reply."""
+asynchronous limit marker glued onto a reply, and an error reply. The same transcripts, and the
+manual's own examples, are replayed against the emulator, which must answer the same bytes."""
 
 from __future__ import annotations
 
+import re
 import time
 from collections import deque
 
 import pytest
+import serial
 
 import drivers.pantilt as pantilt
 from drivers.errors import DeviceError
 from drivers.pantilt import PanTiltUnit, SerialRelay
-from drivers.ptu_protocol import PtuError, split_async_events
+from drivers.ptu_protocol import PtuError, parse_reply, reply_text, split_async_events
 from processing.errors import InputError
+from sim.ptu_emulator import PtuEmulator
 
 RELAY_ON, RELAY_OFF = b"\xa0\x01\x01\xa2", b"\xa0\x01\x00\xa1"
 # What a PTU-D46 prints when it is switched on, before any command: a banner, then its reset
@@ -158,3 +162,66 @@ def test_a_unit_without_microstepping_is_named_when_a_step_mode_is_asked_for(por
     assert message.startswith("unit: the unit refused eighth step mode on the tilt axis "
                               "(WTE: Illegal command)")
     assert "pantilt.tilt_step_mode" in message and "\n" not in message
+
+
+# The PTU-D46 manual's own examples (v2.14.0, Sec. 4.3.4, 4.3.5, 4.4.4-4.4.6), as a unit at its
+# power-on defaults answers them: echo on (the command's characters come back first) and
+# verbose feedback. In order: the PL40 after the refused PL20 is the new lower bound.
+MANUAL_EXAMPLES = [
+    (b"PN ", b"PN * Minimum Pan position is -3090\r\n"),
+    (b"PX ", b"PX * Maximum Pan position is 3090\r\n"),
+    (b"TN ", b"TN * Minimum Tilt position is -907\r\n"),
+    (b"TX ", b"TX * Maximum Tilt position is 604\r\n"),
+    (b"PP3200 ", b"PP3200 ! Maximum allowable Pan position is 3090\r\n"),
+    (b"L ", b"L * Limit bounds are ENABLED (soft limits enabled)\r\n"),
+    (b"PA ", b"PA * Pan acceleration is 2000 positions/sec^2\r\n"),
+    (b"PB ", b"PB * Current Pan base speed is 1000 positions/sec\r\n"),
+    (b"PU ", b"PU * Maximum Pan speed is 2902 positions/sec\r\n"),
+    (b"PS3300 ", b"PS3300 ! Pan speed cannot exceed 2902 positions/sec\r\n"),
+    (b"PS2900 ", b"PS2900 *\r\n"),
+    (b"PL ", b"PL * Minimum Pan speed is 31 positions/sec\r\n"),
+    (b"PL20 ", b"PL20 ! Motor speed cannot be less than 31 pos/sec\r\n"),
+    (b"PL40 ", b"PL40 *\r\n"),
+]
+
+
+def exchange(port: serial.Serial, sent: bytes, expected: bytes) -> bytes:
+    """Write ``sent``, read what comes back until as many bytes as ``expected`` (or a pause)."""
+    port.write(sent)
+    received = b""
+    deadline = time.monotonic() + 10.0  # a bound for a failure
+    while len(received) < len(expected) and time.monotonic() < deadline:
+        received += port.read(len(expected) - len(received))
+    return received
+
+
+def test_the_emulator_answers_the_manuals_examples_byte_for_byte() -> None:
+    with PtuEmulator(aux_command=None) as emulator, \
+            serial.Serial(emulator.port, 9600, timeout=0.05) as port:
+        for sent, expected in MANUAL_EXAMPLES:
+            assert exchange(port, sent, expected) == expected, sent
+
+
+def test_the_emulator_answers_the_connect_transcript_byte_for_byte() -> None:
+    """The driver's connect exchange (echo on until ED, then terse) from the emulator, but for
+    the bare delimiter the sync drops whatever it brings, and the V reply's maker."""
+    with PtuEmulator(aux_command=None) as emulator, \
+            serial.Serial(emulator.port, 9600, timeout=0.05) as port:
+        for sent, expected in CONNECT[1:-1]:
+            assert exchange(port, sent, expected) == expected, sent
+        version = exchange(port, b"V ", CONNECT[-1][1])
+        assert version.startswith(b"* Pan-Tilt Controller v2.14.0, ")
+
+
+@pytest.mark.parametrize(("sent", "received"), MANUAL_EXAMPLES)
+def test_the_driver_reads_every_reply_of_the_manual(sent, received) -> None:
+    command = sent.decode().strip()
+    text = reply_text(received.decode(), command)
+    assert text is not None
+    if text.startswith("!"):
+        with pytest.raises(PtuError, match=re.escape(text[1:].strip())):
+            parse_reply(command, text)
+        return
+    reply = parse_reply(command, text)
+    numbers = re.findall(r"-?\d+", received.decode()[len(command):].replace("sec^2", "sec"))
+    assert reply.value == (int(numbers[0]) if numbers else None)
