@@ -117,7 +117,8 @@ def scene_row(scene_name: str, step_mode: str | None, folder: Path) -> dict[str,
             "p95 mm": float(np.percentile(distance, 95)),
             "sweep s": sweep_s, "command s": wall,
             "paper / ours": PAPER_SWEEP_S / sweep_s,
-            "pairs": summary["pairs"], "camera drops": summary["device_drops"],
+            "pairs": summary["pairs"], "refilled": summary["refilled"],
+            "camera drops": summary["device_drops"],
             "sequence gaps": summary["sequence_gaps"], "unpaired": summary["frames_unpaired"],
             "orchestrator CPU share": cpu / wall, "peak RSS MB": rss}
 

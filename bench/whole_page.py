@@ -26,7 +26,7 @@ from bench.scene_bundles import tiff_dpi
 from processing.texture_map import MM_PER_INCH
 from sim.evaluation import outline_accuracy
 from sim.flat_page import render_flat_page
-from sim.fold_seams import fold_seam, placed_truth, shading_against_truth
+from sim.fold_seams import FoldSeam, fold_seam, placed_truth, shading_against_truth
 from sim.scenes import make_scene
 from sim.sheets import FoldedSheet
 from station.daemon.launcher import run_station, start_station
@@ -46,7 +46,8 @@ axes [<= 0.2 degree]. On folded scenes, the fold seam (sim.fold_seams): the outp
 its grey level over the flat truth's (rendered at the output's sampling, put on the output's
 page and gain-fitted, so content does not count), averaged along lines parallel to each fold;
 the largest step of that profile within 1 mm of a fold against its neighbours, in robust
-standard deviations of the same steps away from the folds [<= 3, i.e. within the noise].
+standard deviations of the same steps away from the folds [<= 3, i.e. within the noise], and
+that step as a share of the shading ("fold seam %").
 The peer is the same bundle restored with `--no-page-outline`: the page ends where the cloud
 ends, as before the outline was taken from the still."""
 SCENES = ("map-folds", "checker-folds", "map-oblique-fold", "checker-spine-curl")
@@ -89,7 +90,7 @@ def peer_restore(bag: Path, folder: Path) -> Path:
 
 
 def seam_against_truth(image: np.ndarray, alpha: np.ndarray, ppi: float, scene: str,
-                       centre_px: tuple[float, float]) -> float:
+                       centre_px: tuple[float, float]) -> FoldSeam:
     """The largest seam along the scene's folds (sim.fold_seams): the output's shading
     against the flat truth rendered at the output's sampling and put on the output's page."""
     page = make_scene(scene, STILL)
@@ -123,7 +124,8 @@ def measure(restored: Path, scene: str) -> dict[str, object]:
         "skew deg": acc.skew_deg,
     }
     if isinstance(page.sheet, FoldedSheet):
-        row["fold seam"] = seam_against_truth(image, alpha, ppi, scene, acc.centre_px)
+        seam = seam_against_truth(image, alpha, ppi, scene, acc.centre_px)
+        row["fold seam"], row["fold seam %"] = seam.sigmas, seam.percent
     return row
 
 

@@ -14,6 +14,8 @@ coordinate ``s = x cos(phi) + y sin(phi)`` (pixels) is constant.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
@@ -31,17 +33,19 @@ def placed_truth(truth: np.ndarray, output_grey: np.ndarray, alpha: np.ndarray,
     (``alpha``)."""
     height, width = output_grey.shape
     grey = cv2.cvtColor(truth.astype(np.float32), cv2.COLOR_RGB2GRAY)
-    grey = cv2.copyMakeBorder(grey, 0, max(height - grey.shape[0], 0), 0,
-                              max(width - grey.shape[1], 0), cv2.BORDER_CONSTANT, value=1.0)
-    to_truth = np.float32([[1, 0, -top_left_px[0]], [0, 1, -top_left_px[1]]])
+    first = np.float32([[1, 0, top_left_px[0]], [0, 1, top_left_px[1]]])
+    placed_grey = cv2.warpAffine(grey, first, (width, height), flags=cv2.INTER_LINEAR,
+                                 borderValue=1.0)
+    residual = np.eye(2, 3, dtype=np.float32)  # output pixels to the placed truth's
     criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 200, 1e-6)
-    _, to_truth = cv2.findTransformECC(output_grey.astype(np.float32), grey, to_truth,
+    _, residual = cv2.findTransformECC(output_grey.astype(np.float32), placed_grey, residual,
                                        cv2.MOTION_TRANSLATION, criteria,
                                        (alpha > 0).astype(np.uint8), 5)
-    placed = cv2.warpAffine(truth.astype(np.float32), to_truth, (width, height),
-                            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                            borderValue=(1.0, 1.0, 1.0))
-    return placed, (-float(to_truth[0, 2]), -float(to_truth[1, 2]))
+    shift = first.copy()
+    shift[:, 2] -= residual[:, 2]
+    placed = cv2.warpAffine(truth.astype(np.float32), shift, (width, height),
+                            flags=cv2.INTER_LINEAR, borderValue=(1.0, 1.0, 1.0))
+    return placed, (float(shift[0, 2]), float(shift[1, 2]))
 
 
 def shading_against_truth(output: np.ndarray, truth: np.ndarray, page: np.ndarray
@@ -64,8 +68,17 @@ def shading_against_truth(output: np.ndarray, truth: np.ndarray, page: np.ndarra
     return shading.astype(np.float64), usable
 
 
+@dataclass(frozen=True)
+class FoldSeam:
+    """The largest step along a fold: in robust standard deviations of the steps elsewhere
+    (within the noise: <= 3) and as a share of the shading (%)."""
+
+    sigmas: float
+    percent: float
+
+
 def fold_seam(shading: np.ndarray, usable: np.ndarray, fold_offsets_px: list[float],
-              direction_deg: float, reach_px: float, neighbours: int = 2) -> float:
+              direction_deg: float, reach_px: float, neighbours: int = 2) -> FoldSeam:
     """The largest step of the shading profile across the folds, in robust standard
     deviations (1.4826 MADs) of the same steps away from them.
 
@@ -95,7 +108,9 @@ def fold_seam(shading: np.ndarray, usable: np.ndarray, fold_offsets_px: list[flo
         at_fold |= np.abs(centre - offset) <= reach_px
     away = ~at_fold & np.isfinite(steps)
     near = at_fold & np.isfinite(steps)
-    if not near.any() or away.sum() < 10:
-        return float("nan")  # a fold along the content's edges, or too little page
+    if not near.any() or away.sum() < 10:  # a fold along the content's edges, or too little
+        return FoldSeam(float("nan"), float("nan"))
     sigma = 1.4826 * float(np.median(np.abs(steps[away] - np.median(steps[away]))))
-    return float(np.abs(steps[near]).max() / max(sigma, 1e-9))
+    worst = int(np.flatnonzero(near)[np.argmax(np.abs(steps[near]))])
+    return FoldSeam(float(abs(steps[worst]) / max(sigma, 1e-9)),
+                    float(100.0 * abs(steps[worst]) / max(profile[worst] - steps[worst], 1e-9)))

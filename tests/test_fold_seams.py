@@ -39,9 +39,11 @@ def test_content_alone_is_no_seam_and_a_bright_line_along_the_fold_is(direction_
         shading, usable = shading_against_truth(output_of(truth, seam, direction_deg, fold),
                                                 truth, page)
         value = fold_seam(shading, usable, [fold], direction_deg, reach_px=3.0)
-        assert (value > 6.0) is expect_seam, (seam, value)
+        assert (value.sigmas > 6.0) is expect_seam, (seam, value)
         if not expect_seam:
-            assert value < 4.5
+            assert value.sigmas < 4.5
+        else:  # a 4 % brighter line, diluted along an oblique fold by the one-pixel bins
+            assert value.percent == pytest.approx(4.0 if direction_deg == 0 else 2.0, rel=0.5)
 
 
 def test_the_truth_is_placed_on_the_output_to_a_tenth_of_a_pixel():

@@ -224,6 +224,8 @@ class SweepRun:
         self._pids: dict[str, int] = {}  # of the watched processes, as first heard
         self._stream_times: list[float] = []  # exposure times of the stripe pairs processed
         self._positions: list[tuple[float, float]] = []  # (time, tilt) while streaming
+        self._pan_deg: float | None = None  # the last move's pan target
+        self._pan_moves = True  # whether the last move changed the pan
         self._started = time.monotonic()
 
     def execute(self, plan: Iterable[Step]) -> SweepResult:
@@ -292,6 +294,8 @@ class SweepRun:
         elif isinstance(step, Speed):
             self.rig.pantilt.call("speed", pan_deg_s=step.pan_deg_s, tilt_deg_s=step.tilt_deg_s)
         elif isinstance(step, Move):
+            self._pan_moves = step.pan_deg != self._pan_deg
+            self._pan_deg = step.pan_deg
             self.rig.pantilt.call("move", pan_deg=step.pan_deg, tilt_deg=step.tilt_deg)
         elif isinstance(step, AwaitArrival):
             self._await_arrival(intake, stats, process=False)
@@ -403,8 +407,9 @@ class SweepRun:
             self._check(stats)
             now = time.monotonic()
             if now >= next_poll:
-                # Streaming moves the tilt alone: one query a poll at the unit's command rate.
-                reply, _ = self.rig.pantilt.call("position", tilt_only=process)
+                # A move of the tilt alone (the stream, the refills) needs one query a poll at
+                # the unit's command rate, not two.
+                reply, _ = self.rig.pantilt.call("position", tilt_only=not self._pan_moves)
                 if process and "tilt_deg" in reply.result:  # at the time the driver read it
                     read_at = float(reply.result.get("time", time.monotonic()))
                     self._positions.append((read_at, float(reply.result["tilt_deg"])))
