@@ -227,6 +227,10 @@ def test_pairs_still_queued_when_the_unit_stops_are_all_processed(rig) -> None:
     finally:
         rig.pantilt.push.close()
     assert result.stats.pairs == 12
+    # The sweep's time by kind of step: every kind run, none negative, none beyond the whole.
+    phases = result.stats.phase_seconds
+    assert set(phases) == {"Laser", "GrabBackground", "StreamStripes", "CaptureStill"}
+    assert all(0.0 <= seconds <= result.stats.seconds + 1e-3 for seconds in phases.values())
 
 
 def test_missed_frame_slots_are_found_with_their_tilts() -> None:

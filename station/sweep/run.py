@@ -93,6 +93,7 @@ class SweepStats:
     refilled: int = 0  # pairs taken afterwards for frame slots the stream missed
     stripes_found: int = 0  # stripe pairs in which the laser stripe gave points
     seconds: float = 0.0
+    phase_seconds: dict[str, float] = field(default_factory=dict)  # by kind of plan step
 
     def as_dict(self) -> dict[str, Any]:
         return dict(vars(self))
@@ -241,10 +242,14 @@ class SweepRun:
                 self.rig.cameras[name].call("start")
             for step in plan:
                 self._check(stats)
+                began = time.monotonic()
                 if isinstance(step, CaptureStill):
                     still = self._capture_still()
                 else:
                     self._run_step(step, intake, stats)
+                kind = type(step).__name__
+                stats.phase_seconds[kind] = round(
+                    stats.phase_seconds.get(kind, 0.0) + time.monotonic() - began, 3)
         finally:
             self._laser_off_safely()
             silent = set(self.rig.monitor.silent(self.rig.drivers, SILENT_S, since=self._started))
