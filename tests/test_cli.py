@@ -20,7 +20,8 @@ from station.cli.main import COMMAND_MODULES
 from station.cli.parsers import INTERNAL, build_parser
 
 PUBLIC = ("process", "simulate", "demo", "calibrate", "reconstruct", "sweep", "up", "down",
-          "status", "scan", "jobs", "retry", "cancel", "console", "reprocess", "config", "keys")
+          "status", "scan", "jobs", "retry", "cancel", "console", "reprocess", "config", "keys",
+          "hardware")
 
 
 def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
