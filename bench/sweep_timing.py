@@ -31,7 +31,7 @@ from bench.stripe_accuracy import surface_distance, visible_page_samples
 from sim.rig_cameras import video_cameras
 from sim.scenes import make_scene
 from station.daemon.launcher import launch_rig, stop_all
-from station.runtime.config import load_config, simulated_rig_toml
+from station.runtime.config import D46_COMMAND_S, load_config, simulated_rig_toml
 from station.runtime.home import StationHome
 
 TITLE = "Scan on the simulated rig: sweep time, accuracy, orchestrator load"
@@ -88,7 +88,8 @@ def scene_row(scene_name: str, step_mode: str | None, folder: Path) -> dict[str,
     """One sweep of ``scene_name`` with the unit's tilt axis in ``step_mode`` (None: its
     power-on half step); a sweep refused by its plan check gives a row with the reason."""
     config = folder / f"{scene_name}.toml"
-    config.write_text(simulated_rig_toml(scene_name, stripes=STRIPES, tilt_step_mode=step_mode))
+    config.write_text(simulated_rig_toml(scene_name, stripes=STRIPES, tilt_step_mode=step_mode,
+                                         ptu_command_s=D46_COMMAND_S))
     home = StationHome(folder / "home")
     processes = launch_rig(home, config, load_config(config))
     try:

@@ -30,7 +30,7 @@ from sim.fold_seams import FoldSeam, fold_seam, placed_truth, shading_against_tr
 from sim.scenes import make_scene
 from sim.sheets import FoldedSheet
 from station.daemon.launcher import run_station, start_station
-from station.runtime.config import simulated_rig_toml
+from station.runtime.config import D46_COMMAND_S, simulated_rig_toml
 from station.runtime.home import StationHome
 
 TITLE = "The whole page on the station's own scans"
@@ -64,7 +64,8 @@ def scan_scene(scene: str, folder: Path) -> Path:
     home = folder / "home"
     home.mkdir(parents=True)
     config = folder / "station.toml"
-    config.write_text(simulated_rig_toml(scene, stripes=STRIPES, still_size=STILL))
+    config.write_text(simulated_rig_toml(scene, stripes=STRIPES, still_size=STILL,
+                                         ptu_command_s=D46_COMMAND_S))
     up = start_station(StationHome(home), config, STARTUP_S)
     try:
         done = run_station(home, "scan", "--title", f"Whole page: {scene}", "--wait", "--json",

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from processing.errors import StationError
 from station.daemon.launcher import log_path, run_station, start_station
-from station.runtime.config import simulated_rig_toml
+from station.runtime.config import D46_COMMAND_S, simulated_rig_toml
 from station.runtime.home import StationHome
 
 STARTUP_S = 120.0
@@ -41,7 +41,7 @@ def run_demo(outdir: Path, scene: str | None = None) -> Path:
     config = None
     if scene is not None:
         config = outdir / "station.toml"
-        config.write_text(simulated_rig_toml(scene, stripes=640))
+        config.write_text(simulated_rig_toml(scene, stripes=640, ptu_command_s=D46_COMMAND_S))
     print(f"starting the station on the simulated rig (home {home}) ...", flush=True)
     start = time.monotonic()
     up = start_station(StationHome(home), config, STARTUP_S)

@@ -125,7 +125,7 @@ class SimConfig(_Section):
     laser_origin_mm: tuple[float, float, float] = (0.0, -60.0, 700.0)
     ptu_aux_command: str = Field("XO", pattern=r"^[A-Za-z]{1,4}$")  # the simulated output
     ptu_resolution_arcsec: float = Field(185.1428, gt=0)  # a PTU-D46 in half step (power-on)
-    ptu_command_s: float = Field(0.1, ge=0)  # the unit's time per command (~10 commands/s)
+    ptu_command_s: float = Field(0.0, ge=0)  # the unit's time per command (D46: D46_COMMAND_S)
     still_latency_s: float = Field(0.5, ge=0)
 
 
@@ -237,6 +237,7 @@ class StationConfig(_Section):
 
 
 DEFAULT_SCENE = "map-folds"  # what the embedded default rig scans: a folded map
+D46_COMMAND_S = 0.1  # a D-series unit takes about 10 ASCII commands a second
 # Quarter steps (0.0257°) let the simulated D46 sweep 640 stripes over a page at 30 fps: in
 # its power-on half step, its lowest speed (31 positions/s, 1.59°/s) is too fast for that.
 SIMULATED_TILT_STEP_MODE = "quarter"
@@ -256,10 +257,12 @@ def simulated_rig_toml(scene: str, *, stripes: int, time_scale: float = 1.0,
                        still_size: tuple[int, int] = (768, 512), backgrounds: int = 4,
                        still_latency_s: float = 0.5, mode: str = "continuous",
                        top_level: str = "",
-                       tilt_step_mode: str | None = SIMULATED_TILT_STEP_MODE) -> str:
+                       tilt_step_mode: str | None = SIMULATED_TILT_STEP_MODE,
+                       ptu_command_s: float = 0.0) -> str:
     """A station.toml whose rig is the simulator scanning ``scene``; ``top_level`` holds extra
     top-level keys (e.g. ``workers = 2``); a ``tilt_step_mode`` of None leaves the emulated
-    unit in its power-on half step."""
+    unit in its power-on half step; ``ptu_command_s`` is its time per command (D46_COMMAND_S
+    for a real unit's rate; 0 answers at once)."""
     step_mode = f'tilt_step_mode = "{tilt_step_mode}"' if tilt_step_mode else ""
     return f"""{top_level}
 [sim]
@@ -267,6 +270,7 @@ scene = "{scene}"
 time_scale = {time_scale}
 still_size = [{still_size[0]}, {still_size[1]}]
 still_latency_s = {still_latency_s}
+ptu_command_s = {ptu_command_s}
 
 [video.left]
 source = "sim"
