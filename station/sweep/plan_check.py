@@ -21,19 +21,30 @@ from station.sweep.plan import GrabStripe, Move, Speed, Step, StreamStripes
 
 def plan_problem(plan: Sequence[Step], limits: dict[str, Any]) -> str | None:
     """The first thing in ``plan`` the unit cannot do, as one sentence saying what to change,
-    or None."""
-    speed: Speed | None = None
+    or None. The tilt speed of a continuous stream is checked as the stream's (which can say
+    how many stripes would fit), every other speed against the bounds alone."""
     for index, step in enumerate(plan):
-        if isinstance(step, Speed):
-            speed = step
-            problem = _generic_speed_problem(step, limits, plan[index + 1:])
-            if problem:
-                return problem
-        elif isinstance(step, StreamStripes) and speed is not None:
-            problem = _stream_problem(speed.tilt_deg_s, step.expected_frames, limits)
+        if not isinstance(step, Speed):
+            continue
+        stream = _stream_after(plan[index + 1:])
+        for axis, value in (("pan", step.pan_deg_s), ("tilt", step.tilt_deg_s)):
+            if axis == "tilt" and stream is not None:
+                problem = _stream_problem(value, stream.expected_frames, limits)
+            else:
+                problem = _speed_problem(axis, value, limits)
             if problem:
                 return problem
     return _step_spacing_problem(plan, limits)
+
+
+def _stream_after(rest: Sequence[Step]) -> StreamStripes | None:
+    """The continuous stream that runs at a speed (before the next speed is set), if any."""
+    for step in rest:
+        if isinstance(step, Speed):
+            return None
+        if isinstance(step, StreamStripes):
+            return step
+    return None
 
 
 def _bounds(limits: dict[str, Any], axis: str) -> tuple[float, float] | None:
@@ -41,27 +52,13 @@ def _bounds(limits: dict[str, Any], axis: str) -> tuple[float, float] | None:
     return None if bounds is None else (float(bounds[0]), float(bounds[1]))
 
 
-def _generic_speed_problem(step: Speed, limits: dict[str, Any], rest: Sequence[Step]
-                           ) -> str | None:
-    """A speed outside the bounds; a continuous stream's own speed is left to
-    ``_stream_problem``, which can say how many stripes would fit."""
-    streams = any(isinstance(later, StreamStripes) for later in _until_next_speed(rest))
-    for axis, value in (("pan", step.pan_deg_s), ("tilt", step.tilt_deg_s)):
-        bounds = _bounds(limits, axis)
-        if bounds is None or bounds[0] <= value <= bounds[1] or (streams and axis == "tilt"):
-            continue
-        return (f"the plan's {axis} speed {value:.4g}°/s is outside the unit's "
-                f"{bounds[0]:.4g} .. {bounds[1]:.4g}°/s")
-    return None
-
-
-def _until_next_speed(rest: Sequence[Step]) -> list[Step]:
-    steps: list[Step] = []
-    for step in rest:
-        if isinstance(step, Speed):
-            break
-        steps.append(step)
-    return steps
+def _speed_problem(axis: str, value: float, limits: dict[str, Any]) -> str | None:
+    """A speed of ``axis`` outside the bounds the unit reported."""
+    bounds = _bounds(limits, axis)
+    if bounds is None or bounds[0] <= value <= bounds[1]:
+        return None
+    return (f"the plan's {axis} speed {value:.4g}°/s is outside the unit's "
+            f"{bounds[0]:.4g} .. {bounds[1]:.4g}°/s")
 
 
 def _stream_problem(tilt_deg_s: float, frames: int, limits: dict[str, Any]) -> str | None:
