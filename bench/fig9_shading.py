@@ -35,8 +35,10 @@ first scenes lack: a handwritten ledger with dense small text on stained, tinted
 poster that is mostly one dark colour with a high-contrast halftone, each folded obliquely
 across its content under a directional and under a near light) are rendered at 3072x2048 and
 restored with `station process --no-flatten`, shading correction alone in the still camera's
-pixel grid. The columns are the PSNR (dB, RGB, over the page's pixels) of the input and of the
-output against the unshaded control image that the simulator renders, raw and "gain-fit" (after
+pixel grid. The still carries a sensor's shot and read noise (`sim/sensor_noise.py`), which the
+noiseless control does not: no output can come closer to it than about 40 dB. The columns are
+the PSNR (dB, RGB, over the page's pixels) of the input and of the output against the unshaded
+control image that the simulator renders, raw and "gain-fit" (after
 one least-squares gain per channel, so that a global change of brightness does not count);
 "gain dB" is the gain-fitted improvement. Each scene runs twice: "full", the station's default,
 and "paper only" (`--no-smooth-shading`: the paper's edge zeroing, bleed correction and Poisson

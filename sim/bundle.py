@@ -25,6 +25,7 @@ from sim.flat_page import FlatPage, render_flat_page
 from sim.render import render_still
 from sim.scene import Scene
 from sim.scenes import make_scene
+from sim.sensor_noise import with_sensor_noise
 from station.formats.scan_bundle_writer import scan_document
 from station.runtime.atomic_files import StagedFolder
 
@@ -124,7 +125,7 @@ def write_bundle(
         (staging / "scan.json").write_text(json.dumps(scan, indent=2) + "\n")
         document = calibration_document({"still": scene.still})
         (staging / "calibration.json").write_text(json.dumps(document, indent=2) + "\n")
-        _write_png(staging / "still.png", still.shaded, sixteen_bit)
+        _write_png(staging / "still.png", with_sensor_noise(still.shaded, seed), sixteen_bit)
         write_ply_points(staging / "cloud.ply", cloud.points)
         truth_dir = staging / "ground_truth"
         truth_dir.mkdir()

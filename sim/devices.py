@@ -77,8 +77,10 @@ def _still_png(sim: SimConfig) -> bytes:
     """The simulated still camera's picture of the scene, PNG-encoded."""
     from sim.render import render_still
     from sim.scenes import make_scene
+    from sim.sensor_noise import with_sensor_noise
 
-    rgb = render_still(make_scene(sim.scene, tuple(sim.still_size))).shaded
+    rgb = with_sensor_noise(render_still(make_scene(sim.scene, tuple(sim.still_size))).shaded,
+                            seed=0)
     bgr = cv2.cvtColor(np.clip(np.round(rgb * 255.0), 0, 255).astype(np.uint8),
                        cv2.COLOR_RGB2BGR)
     ok, data = cv2.imencode(".png", bgr)

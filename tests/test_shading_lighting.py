@@ -16,6 +16,8 @@ from test_shading_scenes import (
 )
 
 from processing.shading import ShadingOptions, correct_shading
+from processing.shading.illumination_edges import edges_at_pitch, rgb_edges
+from processing.shading.lighting_model import _pair_changes
 
 
 def photo(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -84,3 +86,31 @@ def test_modelled_step_is_moved_onto_the_illumination_edge() -> None:
     full = align_steps_to_edges(working, edge, across, reach_px=12.0)
     np.testing.assert_allclose(full[:, 40:77], 0.0, atol=1e-6)
     np.testing.assert_allclose(full[:, 78:120], -0.3, atol=1e-6)
+
+
+def test_dark_pairs_count_with_their_noise_and_chromatic_changes_are_left_out() -> None:
+    """A pair on dark navy whose channels differ by one 8-bit step is shading-like (its log
+    noise is large) and weighs less than a pair on light paper; a yellow-to-grey change is
+    reflectance whatever the noise."""
+    navy, navy_step = np.array([0.036, 0.042, 0.09]), np.array([0.036 + 1 / 255, 0.042, 0.09])
+    paper, paper_lit = np.array([0.8, 0.78, 0.7]), np.array([0.72, 0.702, 0.63])
+    yellow, grey = np.array([0.9, 0.8, 0.3]), np.array([0.6, 0.6, 0.6])
+    flat_log = np.log(np.array([navy, navy_step, paper, paper_lit, yellow, grey]))
+    change, noise_var, achromatic = _pair_changes(flat_log, np.array([0, 2, 4]),
+                                                  np.array([1, 3, 5]))
+    assert achromatic.tolist() == [True, True, False]
+    assert abs(change[1] - np.log(0.9)) < 1e-9  # a pure 10 % darkening on paper
+    assert noise_var[0] > 20 * noise_var[1]
+
+
+def test_soft_content_edge_is_found_at_a_fixed_page_scale_whatever_the_resolution() -> None:
+    """A printed tone ramp 1 mm wide (35 % to 65 %) sampled every 0.05 mm rises by 1.5 % per
+    pixel, under Canny's thresholds; at 0.25 mm per pixel it is an edge, found where it is."""
+    pitch_mm = 0.05
+    x_mm = (np.arange(1200) - 600 + 0.5) * pitch_mm
+    tone = 0.5 + 0.15 * np.clip(x_mm / 0.5, -1.0, 1.0)
+    image = np.repeat(np.repeat(tone[None, :, None], 200, axis=0), 3, axis=2).astype(np.float32)
+    assert not rgb_edges(image, 0.02, 0.06).any()
+    found = edges_at_pitch(image, pitch_mm, 0.25, 0.02, 0.06)
+    cols = np.flatnonzero(found[100])
+    assert len(cols) and np.all(np.abs(x_mm[cols]) <= 0.5)

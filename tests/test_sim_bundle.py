@@ -15,6 +15,7 @@ import sim.bundle
 from sim.bundle import write_bundle
 from sim.render import render_still
 from sim.scenes import make_scene
+from sim.sensor_noise import with_sensor_noise
 from station.formats.scan_bundle import load_bundle
 
 SMALL = (384, 256)
@@ -45,7 +46,7 @@ def test_contract_files(bundle: Path) -> None:
     assert len(still["dist"]) == 5 and still["size"] == list(SMALL)
     image = _read(bundle / "still.png")
     assert image.dtype == np.uint8 and image.shape == (256, 384, 3)
-    expected = np.round(render_still(scene).shaded * 255)
+    expected = np.round(with_sensor_noise(render_still(scene).shaded, seed=3) * 255)
     assert np.abs(image[..., ::-1].astype(float) - expected).max() <= 1.0  # BGR on disk
     loaded = load_bundle(bundle)
     assert loaded.still.shape == (256, 384, 3) and loaded.faces is None

@@ -46,6 +46,7 @@ from processing.shading.creases import crease_distance, detect_creases
 from processing.shading.illumination_edges import (
     SOBEL_STEP_RESPONSE,
     dilate,
+    edges_at_pitch,
     full_resolution_distance,
     illumination_pixels,
     matching_modelled_step,
@@ -60,6 +61,9 @@ MIN_SURFACE_PIXELS = 64
 # Half the span (image pixels) over which a step across a crease is measured: wider than the
 # antialiasing blur of a sharp step, narrower than the content next to it.
 STEP_HALF_SPAN_PX = 2.0
+# Page sampling (mm) at which content edges are also looked for, to keep the lighting model's
+# pairs off soft content edges whatever the still camera's resolution.
+CONTENT_EDGE_PITCH_MM = 0.25
 
 
 @dataclass(frozen=True)
@@ -186,9 +190,12 @@ def correct_shading(
     review: list[str] = []
     notes: list[str] = []
     if options.smooth:
+        coarse = edges_at_pitch(image, pitch_mm, CONTENT_EDGE_PITCH_MM, options.canny_low,
+                                options.canny_high)
+        away = dist_px > (options.coincidence_mm + 2.0 * CONTENT_EDGE_PITCH_MM) / pitch_mm
         log_shading, explained = smooth_shading(
             image,
-            edges & ~(candidates & ~bleed),
+            (edges & ~(candidates & ~bleed)) | (coarse & away & mask),
             geometry,
             dist_working,
             options.coincidence_mm,

@@ -17,6 +17,22 @@ def rgb_edges(image: np.ndarray, low_step: float, high_step: float) -> np.ndarra
     return cv2.Canny(rgb8, low_step * scale, high_step * scale, L2gradient=True) > 0
 
 
+def edges_at_pitch(image: np.ndarray, pitch_mm: float, target_pitch_mm: float,
+                   low_step: float, high_step: float) -> np.ndarray:
+    """:func:`rgb_edges` of ``image`` (sampled every ``pitch_mm`` on the page) area-averaged to
+    ``target_pitch_mm`` when that is coarser, brought back to the image grid: edges at a fixed
+    scale on the page, so that a soft content edge is found whatever the camera's resolution
+    (at a fine sampling its step per pixel falls below Canny's thresholds)."""
+    h, w = image.shape[:2]
+    factor = target_pitch_mm / pitch_mm
+    if not np.isfinite(factor) or factor <= 1.0:
+        return rgb_edges(image, low_step, high_step)
+    size = (max(1, round(w / factor)), max(1, round(h / factor)))
+    small = cv2.resize(np.asarray(image, np.float32), size, interpolation=cv2.INTER_AREA)
+    coarse = rgb_edges(small, low_step, high_step).astype(np.uint8)
+    return cv2.resize(coarse, (w, h), interpolation=cv2.INTER_NEAREST) > 0
+
+
 def full_resolution_distance(distance_working: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Bilinear upsampling of a working-grid distance map (working pixels) to the image grid,
     converted to image pixels."""

@@ -40,6 +40,9 @@ LUMINANCE_FLOOR = 0.01
 SHARPEN_BAND_SIGMAS = 2.5
 WHITE_PERCENTILE = 99.0
 MAX_CHROMA_CHANGE = 0.02  # largest channel disagreement (log units) of a shading-only pair
+# Noise of a working-grid intensity (fraction of full scale): sensor noise and 8-bit steps,
+# area-averaged. In the log domain it is LOG_NOISE / I, so dark content is far noisier.
+INTENSITY_NOISE = 0.004
 RIDGE = 1e-6
 
 
@@ -84,10 +87,28 @@ def _segment_pairs(
     return a, a + span * w
 
 
-def _huber_irls(a: np.ndarray, b: np.ndarray, groups: np.ndarray) -> tuple[np.ndarray, float]:
-    """Robust least squares min sum huber(r / s_g), r = a @ x - b, with s_g the MAD scale of
-    each group's residuals (one group per span, ``groups`` sorted), re-estimated at every
-    iteration. Returns x and the fraction of the weighted data energy it explains,
+def _pair_changes(flat_log: np.ndarray, a_idx: np.ndarray,
+                  b_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Log-luminance change of each pair (the channels' changes averaged with inverse-noise
+    weights), its noise variance, and whether its channels agree within MAX_CHROMA_CHANGE plus
+    twice their noise (shading changes all channels alike; a pair whose channels differ by more
+    crosses a chromatic reflectance change)."""
+    intensity_a, intensity_b = np.exp(flat_log[a_idx]), np.exp(flat_log[b_idx])
+    channel_var = INTENSITY_NOISE**2 * (intensity_a**-2 + intensity_b**-2)
+    weight = 1.0 / channel_var
+    change = flat_log[b_idx] - flat_log[a_idx]
+    mean = (weight * change).sum(axis=1) / weight.sum(axis=1)
+    spread = change.max(axis=1) - change.min(axis=1)
+    allowed = MAX_CHROMA_CHANGE + 2.0 * np.sqrt(channel_var.max(axis=1))
+    return mean, 1.0 / weight.sum(axis=1), spread <= allowed
+
+
+def _huber_irls(a: np.ndarray, b: np.ndarray, noise_var: np.ndarray,
+                groups: np.ndarray) -> tuple[np.ndarray, float]:
+    """Robust least squares min sum huber(r / s_i), r = a @ x - b, with s_i^2 the MAD scale of
+    each group's residuals squared (one group per span, ``groups`` sorted; re-estimated at every
+    iteration) plus the pair's own noise variance ``noise_var`` (dark pairs count less).
+    Returns x and the fraction of the weighted data energy it explains,
     1 - sum w r^2 / sum w b^2."""
     x = np.zeros(a.shape[1])
     weights = np.ones(len(b))
@@ -102,6 +123,7 @@ def _huber_irls(a: np.ndarray, b: np.ndarray, groups: np.ndarray) -> tuple[np.nd
         for lo, hi in itertools.pairwise(bounds):
             if hi > lo:
                 scale[lo:hi] = max(1.4826 * float(np.median(np.abs(r[lo:hi]))), 1e-4)
+        scale = np.sqrt(scale**2 + noise_var)
         u = np.abs(r) / scale
         weights = np.minimum(1.0, HUBER_K / np.maximum(u, 1e-12)) / scale**2
     explained = 1.0 - float((weights * r**2).sum() / max((weights * b**2).sum(), 1e-30))
@@ -125,7 +147,7 @@ def fit_log_shading(
     flat_basis = basis.reshape(len(basis), -1)
     flat_log = log_rgb.reshape(-1, 3)
     rng = np.random.default_rng(seed)
-    rows_a, rows_b, groups = [], [], []
+    rows_a, rows_b, noise, groups = [], [], [], []
     for g, span_mm in enumerate(SPANS_MM):
         span = max(1, round(span_mm / geometry.pitch_mm))
         pa, pb = [], []
@@ -137,16 +159,16 @@ def fit_log_shading(
         if not pa:
             continue
         a_idx, b_idx = np.concatenate(pa), np.concatenate(pb)
-        change = flat_log[b_idx] - flat_log[a_idx]
-        spread = np.maximum(np.maximum(change[:, 0], change[:, 1]), change[:, 2])
-        spread -= np.minimum(np.minimum(change[:, 0], change[:, 1]), change[:, 2])
-        achromatic = spread <= MAX_CHROMA_CHANGE
-        a_idx, b_idx, change = a_idx[achromatic], b_idx[achromatic], change[achromatic]
+        change, noise_var, achromatic = _pair_changes(flat_log, a_idx, b_idx)
+        a_idx, b_idx = a_idx[achromatic], b_idx[achromatic]
+        change, noise_var = change[achromatic], noise_var[achromatic]
         if len(a_idx) > PAIRS_PER_SPAN:
             pick = rng.choice(len(a_idx), PAIRS_PER_SPAN, replace=False)
-            a_idx, b_idx, change = a_idx[pick], b_idx[pick], change[pick]
+            a_idx, b_idx = a_idx[pick], b_idx[pick]
+            change, noise_var = change[pick], noise_var[pick]
         rows_a.append((flat_basis[:, b_idx] - flat_basis[:, a_idx]).T)
-        rows_b.append(change.mean(axis=1))
+        rows_b.append(change)
+        noise.append(noise_var)
         groups.append(np.full(len(a_idx), g))
     log_shading = np.zeros(basis.shape[1:], np.float32)
     if not rows_a or sum(len(r) for r in rows_b) < 10 * len(basis):
@@ -154,6 +176,7 @@ def fit_log_shading(
     coef, explained = _huber_irls(
         np.concatenate(rows_a).astype(np.float64),
         np.concatenate(rows_b).astype(np.float64),
+        np.concatenate(noise).astype(np.float64),
         np.concatenate(groups),
     )
     if explained < min_explained:
