@@ -21,6 +21,7 @@ from processing.xmp_packet import XMP_TAG, CameraRecord
 
 ARTIST_TAG = 315
 MAKE_TAG, MODEL_TAG = 271, 272  # of the scanner or camera that captured the image (TIFF 6)
+COPYRIGHT_TAG = 33432
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,7 @@ class TiffProvenance:
     artist: str | None = None
     xmp: bytes | None = None  # an XMP packet (processing.xmp_packet)
     camera: CameraRecord | None = None  # the still camera that captured the page
+    copyright: str | None = None  # the rights statement
 
 
 def quantize(image: np.ndarray, bits: int) -> np.ndarray:
@@ -55,6 +57,8 @@ def write_archival_tiff(
     extratags = []
     if provenance.artist:
         extratags.append((ARTIST_TAG, "s", 0, ascii_form(provenance.artist), True))
+    if provenance.copyright:
+        extratags.append((COPYRIGHT_TAG, "s", 0, ascii_form(provenance.copyright), True))
     camera = provenance.camera
     for tag, value in ((MAKE_TAG, camera.make if camera else ""),
                        (MODEL_TAG, camera.model if camera else "")):

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import tifffile
 
-from station.formats.bag import STAGING, deliver
+from station.formats.bag import PROFILE_ID, STAGING, bag_profile, deliver
 
 SCAN = {"scan_id": "20261214T120000-abcd1234", "title": "Folded map", "operator": "A. Archivist",
         "notes": "corner torn", "created": "2026-12-14T12:00:00Z"}
@@ -46,6 +46,52 @@ def test_a_delivered_bag_validates_and_holds_the_scan(outputs, tmp_path: Path) -
     assert "data/restored.tif" in payload and "data/raw/cloud.ply" in payload
     assert "data/previews/input.png" in payload and "data/previews/restored.png" in payload
     assert [p.name for p in watch.iterdir() if not p.name.startswith(".")] == [SCAN["scan_id"]]
+
+
+def test_a_bag_declares_bagit_1_0_and_passes_the_stations_profile(outputs, tmp_path: Path) -> None:
+    """BagIt 1.0 (RFC 8493) and the station's profile, checked by an independent validator
+    (bagit-profile), with the scan's owner, rights and batch in their reserved fields."""
+    import bagit_profile
+
+    bundle, restored = outputs
+    (bundle / "scan.json").write_text(json.dumps({
+        "format": "scanstation-scan/1", "rights": "© Archives départementales, CC BY 4.0",
+        "batch": "Fonds Lefèvre 1908",
+        "archive": {"institution": "Bibliothèque de l'Île", "address": "1 rue Zoë, Paris",
+                    "contact_email": "numerisation@example.org"}}, ensure_ascii=False),
+        encoding="utf-8")
+    bag_path = deliver(SCAN, bundle, restored, tmp_path / "watch")
+    assert (bag_path / "bagit.txt").read_text() == (
+        "BagIt-Version: 1.0\nTag-File-Character-Encoding: UTF-8\n")
+    bag = bagit.Bag(str(bag_path))
+    bag.validate()
+    assert bag.version_info == (1, 0)
+    profile = bagit_profile.Profile(PROFILE_ID, profile=bag_profile())
+    assert profile.validate(bag), [str(e) for e in profile.report.errors]
+    assert profile.validate_serialization(str(bag_path))
+    info = bag.info
+    assert info["BagIt-Profile-Identifier"] == PROFILE_ID
+    assert info["External-Description"] == "Folded map"
+    assert info["Source-Organization"] == "Bibliothèque de l'Île"
+    assert info["Organization-Address"] == "1 rue Zoë, Paris"
+    assert info["Contact-Email"] == "numerisation@example.org"
+    assert info["Contact-Name"] == "A. Archivist"
+    assert info["Rights"] == "© Archives départementales, CC BY 4.0"
+    assert info["Bag-Group-Identifier"] == "Fonds Lefèvre 1908"
+
+
+def test_a_bag_without_its_profile_identifier_fails_the_profile(outputs, tmp_path: Path) -> None:
+    """The validator is not a rubber stamp: a bag-info without the identifier is refused."""
+    import bagit_profile
+
+    bundle, restored = outputs
+    bag_path = deliver(SCAN, bundle, restored, tmp_path / "watch")
+    info = (bag_path / "bag-info.txt").read_text(encoding="utf-8")
+    (bag_path / "bag-info.txt").write_text(
+        "".join(line for line in info.splitlines(keepends=True)
+                if not line.startswith("BagIt-Profile-Identifier")), encoding="utf-8")
+    profile = bagit_profile.Profile(PROFILE_ID, profile=bag_profile())
+    assert not profile.validate(bagit.Bag(str(bag_path)))
 
 
 def test_a_restoration_that_wants_a_look_is_flagged_in_the_bag(outputs, tmp_path: Path) -> None:

@@ -77,6 +77,9 @@ def test_the_simulated_rig_needs_no_devices() -> None:
     (lambda t: t.replace("stripes = 600", "stripes = 1"), "sweep.stripes"),
     (lambda t: t.replace('mode = "step"', 'mode = "spiral"'), "sweep.mode"),
     (lambda t: t + "\n[lasers]\n", "lasers"),
+    (lambda t: t + '\n[archive]\ncontact_email = "archives at example.org"\n',
+     "archive.contact_email"),
+    (lambda t: t + '\n[archive]\ninstitution = 3\n', "archive.institution"),
     (lambda t: t.replace("[sweep]", "[sweep"), "malformed TOML"),
     (lambda t: t.replace('source', 'x') + '\n[video.left2]\ndevice = "x"\n', "video.left2"),
     (lambda t: t.replace("[still]", "[still]\ntransport = \"sim\"").replace(
@@ -87,6 +90,23 @@ def test_bad_configurations_name_the_file_and_key(tmp_path, change, message) -> 
     with pytest.raises(InputError, match=message) as error:
         load_config(path)
     assert str(path) in str(error.value) and "\n" not in str(error.value)
+
+
+def test_the_archive_section_describes_every_scan_in_any_script(tmp_path) -> None:
+    """[archive] reaches scan.json: who the scans belong to, and the rights statement of a
+    scan that names none; a scan's own rights win."""
+    from station.sweep.scan import described
+
+    text = REAL + ('\n[archive]\ninstitution = "Национальная библиотека"\n'
+                   'contact_email = "scan@example.org"\nrights = "公有領域"\n')
+    archive = load_config(write(tmp_path, text)).archive
+    fields = described(archive, {"operator": "Zoë", "notes": None, "rights": None,
+                                 "batch": "Lot ١٢"})
+    assert fields == {"operator": "Zoë", "batch": "Lot ١٢", "rights": "公有領域",
+                      "archive": {"institution": "Национальная библиотека",
+                                  "contact_email": "scan@example.org"}}
+    assert described(archive, {"rights": "CC0"})["rights"] == "CC0"
+    assert described(load_config(write(tmp_path, REAL)).archive, {"notes": ""}) == {}
 
 
 def test_a_missing_configuration_is_named(tmp_path) -> None:

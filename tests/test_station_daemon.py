@@ -13,6 +13,7 @@ import json
 import os
 import signal
 import stat
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import bagit
@@ -28,6 +29,8 @@ from station.runtime.config import simulated_rig_toml
 pytestmark = pytest.mark.system
 
 SCENE = "checker-folds"
+TITLE = "Carte de l'Île — Ελλάδα, Москва, 東京, القاهرة, ירושלים 🗺️"
+RIGHTS = "© Bibliothèque — 公有領域"
 # A killed worker's job goes to the next attempt once its lease runs out: short, so that the
 # test does not wait long, but far longer than a renewal takes on a busy machine.
 CONFIG = simulated_rig_toml(SCENE, stripes=200, time_scale=2.0, still_latency_s=0.2,
@@ -43,9 +46,9 @@ def running(module_stations):
         (truth_bundle / "ground_truth" / "truth.json").read_text()))
 
 
-def scan(stations, home: Path, title: str) -> dict:
-    return stations.json(home, "scan", "--title", title, "--operator", "A. Archivist", "--wait",
-                         "--json")
+def scan(stations, home: Path, title: str, *extra: str) -> dict:
+    return stations.json(home, "scan", "--title", title, "--operator", "A. Archivist", *extra,
+                         "--wait", "--json")
 
 
 def test_status_follows_the_contract(running, module_stations) -> None:
@@ -69,16 +72,32 @@ def test_status_follows_the_contract(running, module_stations) -> None:
 
 def test_a_scan_is_delivered_as_a_valid_bag_meeting_the_corner_threshold(running,
                                                                          module_stations) -> None:
+    """The title, rights and batch are in several scripts: each reads back unchanged from the
+    bag, the master's XMP and `station jobs`; the bag passes the station's BagIt profile."""
+    import bagit_profile
+
+    from processing.xmp_packet import NAMESPACES, XMP_TAG
+    from station.formats.bag import PROFILE_ID, bag_profile
+
     home, _, truth = running
-    result = scan(module_stations, home, "Folded checkerboard")
+    result = scan(module_stations, home, TITLE, "--rights", RIGHTS, "--batch", "Lot ١٢")
     assert result["state"] == "delivered" and result["reason"] is None
     bag = bagit.Bag(result["bag"])
     bag.validate()
-    assert bag.info["Title"] == "Folded checkerboard"
+    assert bag.info["Title"] == TITLE and bag.info["External-Description"] == TITLE
+    assert bag.info["Rights"] == RIGHTS and bag.info["Bag-Group-Identifier"] == "Lot ١٢"
+    profile = bagit_profile.Profile(PROFILE_ID, profile=bag_profile())
+    assert profile.validate(bag), [str(e) for e in profile.report.errors]
+    jobs = module_stations.json(home, "jobs", "--json")
+    assert [job["title"] for job in jobs if job["scan_id"] == result["scan_id"]] == [TITLE]
     restored = Path(result["bag"]) / "data" / "restored.tif"
     with tifffile.TiffFile(restored) as tif:
         tags = tif.pages[0].tags
         assert tags["Artist"].value == "A. Archivist" and tags.get(34675) is not None  # ICC
+        packet = bytes(tags[XMP_TAG].value).decode("utf-8")
+    xmp = ET.fromstring(packet.split("?>", 1)[1].rsplit("<?xpacket", 1)[0])
+    assert xmp.find(".//dc:title/rdf:Alt/rdf:li", NAMESPACES).text == TITLE
+    assert xmp.find(".//dc:rights/rdf:Alt/rdf:li", NAMESPACES).text == RIGHTS
     checker = restored_checker_accuracy(truth, restored)
     assert checker.accuracy is not None and checker.mean_native_px < 0.25
     assert checker.accuracy.scale_error < 0.005

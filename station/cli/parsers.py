@@ -178,6 +178,10 @@ def add_daemon_parsers(subparsers: argparse._SubParsersAction) -> None:
     scan.add_argument("--title", required=True, help="the document's title, any script")
     scan.add_argument("--operator", help="who scans it, any script")
     scan.add_argument("--notes", help="notes kept with the scan, any script")
+    scan.add_argument("--rights", help="its rights statement, any script (default: "
+                                       "[archive] rights)")
+    scan.add_argument("--batch", help="the batch it belongs to (its bag's "
+                                      "Bag-Group-Identifier)")
     scan.add_argument("--wait", action="store_true", help="return once delivered or failed")
     scan.add_argument("--json", action="store_true", help="last line: the scan as JSON")
     scan.add_argument("--timeout", type=float, default=900.0,

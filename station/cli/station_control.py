@@ -31,7 +31,8 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(status)) if args.json else print_status(status)
     elif args.command == "scan":
         result = run_scan(home, title=args.title, operator=args.operator, notes=args.notes,
-                          wait=args.wait, timeout_s=args.timeout, quiet=args.json)
+                          rights=args.rights, batch=args.batch, wait=args.wait,
+                          timeout_s=args.timeout, quiet=args.json)
         print(json.dumps(result) if args.json else f"{result['scan_id']}: {result['state']}"
               + (f" -> {result['bag']}" if result["bag"] else "")
               + (f" ({result['reason']})" if result["reason"] else ""))

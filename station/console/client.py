@@ -83,8 +83,9 @@ def print_status(status: dict[str, Any]) -> None:
 
 
 def run_scan(home: StationHome, *, title: str, operator: str | None = None,
-             notes: str | None = None, wait: bool = False, timeout_s: float = 900.0,
-             quiet: bool = False) -> dict[str, Any]:
+             notes: str | None = None, rights: str | None = None, batch: str | None = None,
+             wait: bool = False, timeout_s: float = 900.0, quiet: bool = False
+             ) -> dict[str, Any]:
     """Start a scan; with ``wait``, follow it (a progress line unless ``quiet``) until it is
     delivered, failed or cancelled, at most ``timeout_s``."""
     if not pid_file(home).exists():
@@ -92,6 +93,7 @@ def run_scan(home: StationHome, *, title: str, operator: str | None = None,
     with RequestClient(zmq.Context.instance(), home.endpoint("orchestrator", "control"),
                        "console", timeout_s=5.0, retries=1) as client:
         scan_id = client.call("scan", title=title, operator=operator, notes=notes,
+                              rights=rights, batch=batch,
                               request=uuid.uuid4().hex)[0].result["scan_id"]
     workers = sorted(path.stem for path in home.run.glob("worker-*.status"))
     progress = ProgressLine(sys.stderr, enabled=wait and not quiet)

@@ -86,17 +86,21 @@ class Orchestrator:
             self.queue.fail(scan_id, "the orchestrator stopped during the sweep")
 
     def scan(self, title: str, operator: str | None = None, notes: str | None = None,
-             request: str | None = None) -> dict[str, Any]:
+             request: str | None = None, rights: str | None = None,
+             batch: str | None = None) -> dict[str, Any]:
         """Start a scan. ``request`` is the caller's id for this request: a request sent again
-        (its reply was lost) gets the first one's answer instead of a second scan."""
+        (its reply was lost) gets the first one's answer instead of a second scan. ``rights``:
+        its rights statement (default: the configured one); ``batch``: the batch it belongs to
+        (its bag's Bag-Group-Identifier)."""
         if request is not None and request in self.answered:
             return self.answered[request]
         if self.current is not None:
             raise RuntimeError(f"scan {self.current} is still sweeping; try again when it ends")
         scan_id = self.queue.new_scan(title, operator, notes)
         self.current = scan_id
-        self._thread = threading.Thread(target=self._sweep, args=(scan_id, title, operator,
-                                                                  notes), daemon=True)
+        described = {"operator": operator, "notes": notes, "rights": rights, "batch": batch}
+        self._thread = threading.Thread(target=self._sweep, args=(scan_id, title, described),
+                                        daemon=True)
         self._thread.start()
         answer = {"scan_id": scan_id, "state": "scanning"}
         if request is not None:
@@ -105,7 +109,7 @@ class Orchestrator:
                 self.answered.popitem(last=False)
         return answer
 
-    def _sweep(self, scan_id: str, title: str, operator: str | None, notes: str | None) -> None:
+    def _sweep(self, scan_id: str, title: str, described: dict[str, str | None]) -> None:
         bundle = self.home.root / "bundles" / scan_id
         try:
             with JobQueue(self.home.queue) as queue:  # this thread's own connection
@@ -113,8 +117,8 @@ class Orchestrator:
                     log.info("scan %s: sweeping", scan_id)
                     swept = scan_to_bundle(self.config, self.home, self.publisher,
                                            scan_id=scan_id, title=title, output=bundle,
-                                           abort=self.stopping, operator=operator, notes=notes,
-                                           also_watched=(SUPERVISOR,))
+                                           abort=self.stopping, also_watched=(SUPERVISOR,),
+                                           **described)
                 except Exception as exc:  # any sweep failure is the scan's reason
                     reason = f"sweep failed: {exc}"
                     log.error("scan %s: %s", scan_id, reason)

@@ -9,12 +9,19 @@ disk, an unwritable folder) removes the staging copy and leaves the watch folder
 Bag layout: ``data/restored.tif`` (the archival master), ``data/report.json``,
 ``data/mesh.ply`` (the 3D mesh that was flattened), ``data/raw/`` (the scan bundle as
 received), ``data/previews/`` (PNG previews, and the input and the restored page side by
-side); sha256 manifests; ``bag-info.txt`` with the title, operator, notes, dates, station and
-software.
+side); sha256 manifests; ``bag-info.txt`` with the title, operator, notes, rights, batch, who
+the scans belong to (``[archive]``), dates, station and software.
+
+The bag declares BagIt 1.0 (RFC 8493) and the station's own BagIt profile
+(``bagit-profile.json`` beside this module, ``BagIt-Profile-Identifier``), and uses the
+reserved bag-info fields where they fit: External-Identifier (the scan's id),
+External-Description (its title), Source-Organization, Organization-Address, Contact-Name,
+Contact-Email, Bag-Group-Identifier (its batch), Internal-Sender-Description (its notes).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import platform
 import shutil
@@ -33,6 +40,11 @@ from station.runtime.atomic_files import StagedFolder
 
 STAGING = ".staging"
 PREVIEW_PX = 1024
+PROFILE_PATH = Path(__file__).with_name("bagit-profile.json")
+PROFILE_ID = "urn:scanstation:bagit-profile:restored-scan:1.0"
+BAGIT_TXT = "BagIt-Version: 1.0\nTag-File-Character-Encoding: UTF-8\n"
+ARCHIVE_FIELDS = {"institution": "Source-Organization", "address": "Organization-Address",
+                  "contact_email": "Contact-Email"}
 
 
 def preview(image_path: Path, target: Path) -> None:
@@ -74,19 +86,27 @@ def before_after(before: Path, after: Path, target: Path, gap_px: int = 16) -> N
 
 def bag_info(scan: dict[str, object], report: dict[str, object] | None = None
              ) -> dict[str, str]:
-    """bag-info.txt fields of a scan, people's text as one line each
+    """bag-info.txt fields of a scan (scan.json's fields), people's text as one line each
     (processing.metadata_text); from the restoration's ``report``, why it wants a person's
     look (``review``: ``Review-Required``, ``Review-Reason``) and the native resolution it was
     captured at (``Native-PPI``, ``Output-PPI``)."""
-    info = {"External-Identifier": str(scan["scan_id"]),
-            "Title": metadata_line(str(scan["title"])),
-            "Source-Organization": "Document scanning station",
+    title = metadata_line(str(scan["title"]))
+    info = {"BagIt-Profile-Identifier": PROFILE_ID,
+            "External-Identifier": str(scan["scan_id"]),
+            "External-Description": title, "Title": title,
             "Station-Id": platform.node(), "Software": f"scanstation {__version__}",
             "Scan-Created": str(scan.get("created", ""))}
-    if scan.get("operator"):
-        info["Contact-Name"] = metadata_line(str(scan["operator"]))
-    if scan.get("notes"):
-        info["Internal-Sender-Description"] = metadata_line(str(scan["notes"]))
+    archive = scan.get("archive") if isinstance(scan.get("archive"), dict) else {}
+    for key, field in ARCHIVE_FIELDS.items():
+        if archive.get(key):
+            info[field] = metadata_line(str(archive[key]))
+    contact = scan.get("operator") or archive.get("contact_name")
+    if contact:
+        info["Contact-Name"] = metadata_line(str(contact))
+    for key, field in (("batch", "Bag-Group-Identifier"), ("notes", "Internal-Sender-Description"),
+                       ("rights", "Rights")):
+        if scan.get(key):
+            info[field] = metadata_line(str(scan[key]))
     if scan.get("reprocessed_from"):
         info["Reprocessed-From"] = str(scan["reprocessed_from"])
     info |= device_fields(scan)
@@ -119,6 +139,29 @@ def device_fields(scan: dict[str, object]) -> dict[str, str]:
     return fields
 
 
+def bag_profile() -> dict[str, object]:
+    """The station's BagIt profile (``bagit-profile.json``)."""
+    return json.loads(PROFILE_PATH.read_text(encoding="utf-8"))
+
+
+def declare_bagit_1_0(bag_dir: Path) -> None:
+    """Declare BagIt 1.0 in ``bagit.txt`` (the bagit library writes 0.97, whose layout 1.0
+    keeps) and rewrite the sha256 tag manifest to match."""
+    (bag_dir / "bagit.txt").write_text(BAGIT_TXT, encoding="utf-8")
+    tag_files = sorted(path for path in bag_dir.iterdir()
+                       if path.is_file() and not path.name.startswith("tagmanifest-"))
+    lines = [f"{hashlib.sha256(path.read_bytes()).hexdigest()}  {path.name}\n"
+             for path in tag_files]
+    (bag_dir / "tagmanifest-sha256.txt").write_text("".join(lines), encoding="utf-8")
+
+
+def scan_fields(bundle: Path, scan: dict[str, object]) -> dict[str, object]:
+    """The bundle's scan.json fields, with ``scan``'s own (those not None) over them."""
+    document = bundle / "scan.json"
+    recorded = json.loads(document.read_text(encoding="utf-8")) if document.is_file() else {}
+    return recorded | {key: value for key, value in scan.items() if value is not None}
+
+
 def restoration_report(restored: Path) -> dict[str, object]:
     """OUTDIR's report.json ({} without one)."""
     report = restored / "report.json"
@@ -149,7 +192,9 @@ def deliver(scan: dict[str, object], bundle: Path, restored: Path, watch: Path) 
             preview(intermediate, staging / "previews" / intermediate.name)
         if (restored / "intermediates" / "mesh.ply").exists():
             shutil.copy2(restored / "intermediates" / "mesh.ply", staging / "mesh.ply")
-        bag = bagit.make_bag(str(staging), bag_info(scan, restoration_report(restored)),
-                             checksums=["sha256"])
-        bag.validate()
+        bagit.make_bag(str(staging), bag_info(scan_fields(bundle, scan),
+                                              restoration_report(restored)),
+                       checksums=["sha256"])
+        declare_bagit_1_0(staging)
+        bagit.Bag(str(staging)).validate()
     return target

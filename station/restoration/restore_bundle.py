@@ -26,6 +26,7 @@ from processing.xmp_packet import CameraRecord, xmp_packet
 from station import __version__
 from station.formats.device_record import DeviceIdentity
 from station.formats.scan_bundle import ScanBundle, load_bundle
+from station.restoration.provenance import history, owner
 
 SOFTWARE = f"scanstation {__version__}"
 INTERPOLATED_BEYOND = 1.1  # output ppi over native ppi said in the TIFF's description
@@ -70,6 +71,13 @@ def still_camera_record(scan: dict[str, object]) -> CameraRecord | None:
                         serial=metadata_line(identity.serial), captured=captured)
 
 
+def _restoration_steps(options: RestoreOptions, result: RestoreResult) -> str:
+    """The restoration's steps and parameters, and what its self-checks let it apply."""
+    shading = result.report.get("shading")
+    applied = shading.get("applied") if isinstance(shading, dict) else None
+    return options.describe() + (f"; shading correction applied: {applied}" if applied else "")
+
+
 def _write_outputs(
     staging: Path, bundle: ScanBundle, result: RestoreResult, options: RestoreOptions,
     save_intermediates: bool,
@@ -88,12 +96,15 @@ def _write_outputs(
     operator = bundle.scan.get("operator")
     artist = metadata_line(operator) if isinstance(operator, str) else None
     camera = still_camera_record(bundle.scan)
+    belongs = owner(bundle.scan)
     provenance = TiffProvenance(
         description=description, software=SOFTWARE, created=created, artist=artist,
         xmp=xmp_packet(title=title, identifier=str(bundle.scan["scan_id"]),
                        description=description, software=SOFTWARE, created=created,
-                       creator=artist, camera=camera),
-        camera=camera,
+                       creator=artist, camera=camera, **belongs,
+                       history=history(bundle.scan, bundle.path / "calibration.json", camera,
+                                       SOFTWARE, created, _restoration_steps(options, result))),
+        camera=camera, copyright=belongs["rights"] or None,
     )
     pixels = quantize(result.image, bundle.bit_depth)
     write_archival_tiff(staging / "restored.tif", pixels, result.dpi, provenance)

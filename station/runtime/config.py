@@ -176,6 +176,21 @@ class RemoteConfig(_Section):
         return self
 
 
+class ArchiveConfig(_Section):
+    """Who the scans belong to, written into every scan (scan.json ``archive``), its bag
+    (bag-info.txt) and its master (XMP): any script."""
+
+    institution: str = ""  # Source-Organization, the XMP's source
+    address: str = ""  # Organization-Address
+    contact_name: str = ""  # Contact-Name when the scan names no operator
+    contact_email: str = Field("", pattern=r"^$|^[^@\s]+@[^@\s]+$")  # Contact-Email
+    rights: str = ""  # the rights statement of scans that name none of their own
+
+    def fields(self) -> dict[str, str]:
+        """The fields that are set, for scan.json's ``archive``."""
+        return {key: value for key, value in self.model_dump().items() if value}
+
+
 class StationConfig(_Section):
     """The whole file."""
 
@@ -192,6 +207,7 @@ class StationConfig(_Section):
     job_lease_s: float = Field(30.0, gt=0)  # a worker silent this long loses its job
     dispatcher: DispatcherConfig | None = None
     remote: RemoteConfig | None = None
+    archive: ArchiveConfig = ArchiveConfig()
 
     @model_validator(mode="after")
     def _complete(self) -> StationConfig:

@@ -31,7 +31,7 @@ from processing.point_colours import point_colours
 from station.formats.image_header import check_image_size, image_suffix
 from station.formats.scan_bundle_writer import scan_document, write_scan_bundle
 from station.formats.sweep_recorder import SweepRecorder
-from station.runtime.config import StationConfig, SweepConfig, config_or_default
+from station.runtime.config import ArchiveConfig, StationConfig, SweepConfig, config_or_default
 from station.runtime.home import DRIVERS, RIG_FORMAT, StationHome
 from station.runtime.sockets import (
     PeerTimeoutError,
@@ -176,10 +176,21 @@ def scan_to_bundle(config: StationConfig, home: StationHome, publisher: StatusPu
                          sweep=result.stats.as_dict(), devices=devices,
                          **({"still_captured": result.still_captured}
                             if result.still_captured else {}),
-                         **{k: v for k, v in scan_fields.items() if v is not None})
+                         **described(config.archive, scan_fields))
     bundle = write_scan_bundle(output, scan, cameras, result.still, suffix, points, colours)
     extra = {"recording": str(recording)} if recording else {}
     return {"bundle": str(bundle), "points": len(points), **extra, **result.stats.as_dict()}
+
+
+def described(archive: ArchiveConfig, scan_fields: dict[str, Any]) -> dict[str, Any]:
+    """scan.json's descriptive fields: the scan's own (operator, notes, rights, batch; those
+    given), the configured rights statement when the scan names none, and who the scans belong
+    to (``archive``: the ``[archive]`` section's fields that are set)."""
+    fields = {key: value for key, value in scan_fields.items() if value not in (None, "")}
+    if "rights" not in fields and archive.rights:
+        fields["rights"] = archive.rights
+    owner = {key: value for key, value in archive.fields().items() if key != "rights"}
+    return fields | ({"archive": owner} if owner else {})
 
 
 def sweep_fps(config: StationConfig) -> float:
