@@ -60,6 +60,18 @@ def read_rgb(path: Path) -> np.ndarray:
     return image[:, :, :3].astype(np.float64) / top
 
 
+def page_mask(restored: Path) -> np.ndarray:
+    """The restored page's pixels: ``mask.png`` beside ``restored.tif`` (the station's output
+    and bags), else the TIFF's alpha channel (another tool's RGBA master)."""
+    mask = restored.with_name("mask.png")
+    if mask.is_file():
+        return cv2.imread(str(mask), cv2.IMREAD_GRAYSCALE) > 127
+    image = tifffile.imread(restored)
+    if image.ndim != 3 or image.shape[2] != 4:
+        raise ValueError(f"{restored}: no mask.png beside it and no alpha channel")
+    return image[..., 3] > (np.iinfo(image.dtype).max // 2)
+
+
 def tiff_dpi(path: Path) -> float:
     """XResolution of a TIFF in pixels per inch."""
     with tifffile.TiffFile(path) as tif:

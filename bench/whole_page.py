@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 import tifffile
 
-from bench.scene_bundles import tiff_dpi
+from bench.scene_bundles import page_mask, tiff_dpi
 from processing.texture_map import MM_PER_INCH
 from sim.evaluation import outline_accuracy
 from sim.flat_page import render_flat_page
@@ -115,7 +115,7 @@ def seam_against_truth(image: np.ndarray, alpha: np.ndarray, ppi: float, scene: 
 def measure(restored: Path, scene: str) -> dict[str, object]:
     """The outline measures (and the fold seam on folded scenes) of one restored TIFF."""
     image = tifffile.imread(restored)
-    alpha = image[..., 3] > (image.dtype.type(np.iinfo(image.dtype).max) // 2)
+    alpha = page_mask(restored)
     ppi = tiff_dpi(restored)
     page = make_scene(scene, STILL)
     acc = outline_accuracy(alpha, ppi, page.page_size)

@@ -1,5 +1,9 @@
 """Archival TIFF output: true resolution tags, provenance tags (and XMP), an sRGB profile.
 
+Pixels are stored in strips of about STRIP_BYTES (a reader never has to take the whole image
+in one piece), uncompressed or with lossless Deflate (Adobe Deflate, TIFF compression 8, with
+horizontal differencing, which libtiff and every archival TIFF reader decode).
+
 People's text (a title in the description, an operator as the artist) is any Unicode: the
 TIFF 6 ASCII tags, which allow 7-bit ASCII only, carry its faithful ASCII form
 (processing.metadata_text.ascii_form: escapes that decode back to the text exactly), and the
@@ -22,6 +26,8 @@ from processing.xmp_packet import XMP_TAG, CameraRecord
 ARTIST_TAG = 315
 MAKE_TAG, MODEL_TAG = 271, 272  # of the scanner or camera that captured the image (TIFF 6)
 COPYRIGHT_TAG = 33432
+STRIP_BYTES = 256 * 1024
+COMPRESSIONS = ("none", "deflate")
 
 
 @dataclass(frozen=True)
@@ -48,12 +54,24 @@ def quantize(image: np.ndarray, bits: int) -> np.ndarray:
     return np.rint(scaled, out=scaled).astype(dtype)
 
 
+def rows_per_strip(image: np.ndarray) -> int:
+    """Rows of ``image`` (H, W, C) in one strip of about STRIP_BYTES."""
+    row_bytes = image.shape[1] * image.shape[2] * image.dtype.itemsize
+    return max(1, min(image.shape[0], STRIP_BYTES // max(row_bytes, 1)))
+
+
 def write_archival_tiff(
-    path: Path, image: np.ndarray, dpi: float | None, provenance: TiffProvenance
+    path: Path, image: np.ndarray, dpi: float | None, provenance: TiffProvenance,
+    compression: str = "none",
 ) -> None:
-    """Write RGB or RGBA (uint8/uint16) uncompressed, with ResolutionUnit inch when dpi is known."""
+    """Write RGB or RGBA (uint8/uint16) in strips of about STRIP_BYTES, uncompressed or
+    Deflate-compressed (``compression``: one of COMPRESSIONS), with ResolutionUnit inch when dpi
+    is known."""
     if image.ndim != 3 or image.shape[2] not in (3, 4):
         raise ValueError(f"expected an RGB or RGBA image, got shape {image.shape}")
+    if compression not in COMPRESSIONS:
+        raise ValueError(f"compression must be one of {', '.join(COMPRESSIONS)}, "
+                         f"not {compression!r}")
     extratags = []
     if provenance.artist:
         extratags.append((ARTIST_TAG, "s", 0, ascii_form(provenance.artist), True))
@@ -66,9 +84,11 @@ def write_archival_tiff(
             extratags.append((tag, "s", 0, ascii_form(value), True))
     if provenance.xmp:
         extratags.append((XMP_TAG, "B", len(provenance.xmp), provenance.xmp, True))
-    options: dict[str, object] = {}
+    options: dict[str, object] = {"rowsperstrip": rows_per_strip(image)}
     if dpi is not None:
-        options = {"resolution": (float(dpi), float(dpi)), "resolutionunit": "INCH"}
+        options |= {"resolution": (float(dpi), float(dpi)), "resolutionunit": "INCH"}
+    if compression == "deflate":
+        options |= {"compression": "adobe_deflate", "predictor": True}
     tifffile.imwrite(
         path,
         np.ascontiguousarray(image),

@@ -215,9 +215,13 @@ def test_a_bundle_with_a_jpeg_still_is_processed_and_delivered(tmp_path: Path) -
     (bundle / "still.jpg").write_bytes(jpeg.tobytes())
     result = restore_bundle(bundle, tmp_path / "restored", RestoreOptions())
     restored = tifffile.imread(result.restored)
-    assert restored.shape[2] == 4 and (restored[..., 3] > 0).mean() > 0.5
+    assert restored.shape[2] == 3
+    mask = cv2.imread(str(tmp_path / "restored" / "mask.png"), cv2.IMREAD_GRAYSCALE)
+    assert mask.shape == restored.shape[:2] and (mask > 127).mean() > 0.5
     watch = tmp_path / "watch"
     watch.mkdir()
     bag = deliver(SCAN, bundle, tmp_path / "restored", watch)
     assert (bag / "data" / "raw" / "still.jpg").read_bytes() == jpeg.tobytes()
+    assert (bag / "data" / "mask.png").read_bytes() == (
+        tmp_path / "restored" / "mask.png").read_bytes()
     bagit.Bag(str(bag)).validate()

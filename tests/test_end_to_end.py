@@ -9,7 +9,13 @@ import numpy as np
 import pytest
 import tifffile
 
-from bench.scene_bundles import BenchBundle, read_rgb, restored_checker_accuracy, tiff_dpi
+from bench.scene_bundles import (
+    BenchBundle,
+    page_mask,
+    read_rgb,
+    restored_checker_accuracy,
+    tiff_dpi,
+)
 from sim.bundle import write_bundle
 from sim.evaluation import (
     gain_fitted,
@@ -44,8 +50,10 @@ def test_flattened_checkerboard_is_accurate_true_to_scale_and_upright(checker_fo
     dpi = tiff_dpi(restored)
     assert dpi == pytest.approx(400.0)
     image = tifffile.imread(restored)
-    assert image.shape[2] == 4 and image.dtype == np.uint8
-    assert (image[image[:, :, 3] == 0][:, :3] == 255).all()  # no surface: white, alpha 0
+    assert image.shape[2] == 3 and image.dtype == np.uint8  # RGB: the page's pixels in mask.png
+    page = page_mask(restored)
+    assert page.shape == image.shape[:2] and 0.5 < page.mean() < 1.0
+    assert (image[~page] == 255).all()  # no surface: white
     checker = restored_checker_accuracy(checker_folds, restored)
     assert checker.accuracy is not None
     assert checker.mean_native_px < 0.25

@@ -20,6 +20,7 @@ def restore_options(args: argparse.Namespace) -> RestoreOptions:
         page_outline=not args.no_page_outline,
         dpi=args.dpi,
         mesh_spacing_px=args.mesh_spacing,
+        compression=args.compression,
         shading_options=ShadingOptions(
             edges=not args.no_illumination_edges,
             bleed=not args.no_bleed_correction,

@@ -164,18 +164,19 @@ class Worker:
                     self.client.call("progress", worker=self.name, **progress)
                 except (PeerTimeoutError, RemoteError) as exc:
                     log.warning("%s: progress not sent: %s", self.name, exc)
+        options = RestoreOptions(compression=self.config.archive.compression)
         try:
             if self.config.remote is None:
-                restore_bundle(Path(job.bundle), work, RestoreOptions(), save_intermediates=True,
-                            on_stage=on_stage)
+                restore_bundle(Path(job.bundle), work, options, save_intermediates=True,
+                               on_stage=on_stage)
                 on_stage("delivering")
                 return deliver_to_watch_folder(job, work, self.home, self.config)
             _, payload = self.client.call("fetch", scan_id=scan_id, worker=self.name,
                                           timeout_s=TRANSFER_S)
             bundle = unpack_folder(payload or b"", work / "bundle",
                                    f"{self.endpoint}: the bundle of {scan_id}")
-            restore_bundle(bundle, work / "restored", RestoreOptions(), save_intermediates=True,
-                        on_stage=on_stage)
+            restore_bundle(bundle, work / "restored", options, save_intermediates=True,
+                           on_stage=on_stage)
             on_stage("delivering")
             reply, _ = self.client.call("deliver", scan_id=scan_id, worker=self.name,
                                         payload=pack_folder(work / "restored"),

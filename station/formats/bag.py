@@ -180,8 +180,9 @@ def deliver(scan: dict[str, object], bundle: Path, restored: Path, watch: Path) 
     with StagedFolder(target, staging_parent=watch / STAGING) as staging:
         (staging / "previews").mkdir()
         shutil.copy2(restored / "restored.tif", staging / "restored.tif")
-        if (restored / "report.json").exists():
-            shutil.copy2(restored / "report.json", staging / "report.json")
+        for name in ("report.json", "mask.png"):
+            if (restored / name).exists():
+                shutil.copy2(restored / name, staging / name)
         shutil.copytree(bundle, staging / "raw")
         for still in sorted(bundle.glob("still.*")):
             preview(still, staging / "previews" / "input.png")

@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 
 from processing.errors import InputError
-from processing.mesh_previews import mesh_previews
+from processing.mesh_previews import mesh_previews, over_white
 from processing.metadata_text import metadata_line, review_line
 from processing.pipeline import RestoreOptions, RestoreResult, restore
 from processing.ply_writer import write_mesh_ply
@@ -107,7 +107,12 @@ def _write_outputs(
         camera=camera, copyright=belongs["rights"] or None,
     )
     pixels = quantize(result.image, bundle.bit_depth)
-    write_archival_tiff(staging / "restored.tif", pixels, result.dpi, provenance)
+    if pixels.shape[2] == 4:  # the page's pixels go to mask.png; the master is RGB on white
+        top = 255 if bundle.bit_depth == 8 else 65535
+        _write_png(staging / "mask.png", pixels[..., 3] > top // 2)
+        pixels = np.rint(over_white(pixels, top)).astype(pixels.dtype)
+    write_archival_tiff(staging / "restored.tif", pixels, result.dpi, provenance,
+                        options.compression)
     report = {"scan_id": bundle.scan["scan_id"], "options": options.describe(), **result.report}
     (staging / "report.json").write_text(json.dumps(report, indent=2, default=float) + "\n")
     if save_intermediates:
@@ -128,6 +133,8 @@ def _publish(staging: Path, outdir: Path) -> None:
     stale = outdir / "intermediates"
     if stale.is_dir() and not (staging / "intermediates").exists():
         shutil.rmtree(stale)  # from an earlier run with --save-intermediates
+    if not (staging / "mask.png").exists():
+        (outdir / "mask.png").unlink(missing_ok=True)  # from an earlier flattened run
     names = sorted(p.name for p in staging.iterdir())
     names.sort(key=lambda name: name == "restored.tif")
     for name in names:

@@ -185,10 +185,12 @@ class ArchiveConfig(_Section):
     contact_name: str = ""  # Contact-Name when the scan names no operator
     contact_email: str = Field("", pattern=r"^$|^[^@\s]+@[^@\s]+$")  # Contact-Email
     rights: str = ""  # the rights statement of scans that name none of their own
+    compression: Literal["none", "deflate"] = "none"  # of the delivered masters
 
     def fields(self) -> dict[str, str]:
         """The fields that are set, for scan.json's ``archive``."""
-        return {key: value for key, value in self.model_dump().items() if value}
+        return {key: value for key, value in self.model_dump().items()
+                if value and key != "compression"}
 
 
 class StationConfig(_Section):
