@@ -36,7 +36,7 @@ class RestoreOptions:
     dpi: float | None = DEFAULT_DPI  # None: the still camera's native sampling on the page
     mesh_spacing_px: float = DEFAULT_MESH_SPACING_PX
     shading_options: ShadingOptions = field(default_factory=ShadingOptions)
-    compression: str = "none"  # of the master: "none" or "deflate" (processing.tiff_writer)
+    compression: str = "none"  # of the master: "none", "lzw" or "deflate" (tiff_writer)
 
     def describe(self) -> str:
         """One line naming every step and parameter, for the TIFF ImageDescription."""

@@ -1,8 +1,10 @@
 """Archival TIFF output: true resolution tags, provenance tags (and XMP), an sRGB profile.
 
 Pixels are stored in strips of about STRIP_BYTES (a reader never has to take the whole image
-in one piece), uncompressed or with lossless Deflate (Adobe Deflate, TIFF compression 8, with
-horizontal differencing, which libtiff and every archival TIFF reader decode).
+in one piece), uncompressed or losslessly compressed with horizontal differencing: LZW (TIFF 6
+baseline, compression 5, the usual choice for archival masters; encoded by imagecodecs) or
+Deflate (compression 8, Adobe's TIFF Technical Note 2: smaller, read by libtiff and every
+current reader, but outside TIFF 6 baseline, which validators such as exiftool point out).
 
 People's text (a title in the description, an operator as the artist) is any Unicode: the
 TIFF 6 ASCII tags, which allow 7-bit ASCII only, carry its faithful ASCII form
@@ -19,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import tifffile
 
+from processing.exif_ifd import PLACEHOLDER_TAG, append_exif_ifd, exif_entries
 from processing.icc_profile import srgb_icc_profile
 from processing.metadata_text import ascii_form
 from processing.xmp_packet import XMP_TAG, CameraRecord
@@ -27,7 +30,8 @@ ARTIST_TAG = 315
 MAKE_TAG, MODEL_TAG = 271, 272  # of the scanner or camera that captured the image (TIFF 6)
 COPYRIGHT_TAG = 33432
 STRIP_BYTES = 256 * 1024
-COMPRESSIONS = ("none", "deflate")
+COMPRESSIONS = ("none", "lzw", "deflate")
+TIFFFILE_COMPRESSION = {"lzw": "lzw", "deflate": "adobe_deflate"}
 
 
 @dataclass(frozen=True)
@@ -65,8 +69,8 @@ def write_archival_tiff(
     compression: str = "none",
 ) -> None:
     """Write RGB or RGBA (uint8/uint16) in strips of about STRIP_BYTES, uncompressed or
-    Deflate-compressed (``compression``: one of COMPRESSIONS), with ResolutionUnit inch when dpi
-    is known."""
+    losslessly compressed (``compression``: one of COMPRESSIONS), with ResolutionUnit inch when
+    dpi is known."""
     if image.ndim != 3 or image.shape[2] not in (3, 4):
         raise ValueError(f"expected an RGB or RGBA image, got shape {image.shape}")
     if compression not in COMPRESSIONS:
@@ -84,11 +88,12 @@ def write_archival_tiff(
             extratags.append((tag, "s", 0, ascii_form(value), True))
     if provenance.xmp:
         extratags.append((XMP_TAG, "B", len(provenance.xmp), provenance.xmp, True))
+    extratags.append((PLACEHOLDER_TAG, "I", 1, 0, True))  # the Exif IFD's, once appended
     options: dict[str, object] = {"rowsperstrip": rows_per_strip(image)}
     if dpi is not None:
         options |= {"resolution": (float(dpi), float(dpi)), "resolutionunit": "INCH"}
-    if compression == "deflate":
-        options |= {"compression": "adobe_deflate", "predictor": True}
+    if compression in TIFFFILE_COMPRESSION:
+        options |= {"compression": TIFFFILE_COMPRESSION[compression], "predictor": True}
     tifffile.imwrite(
         path,
         np.ascontiguousarray(image),
@@ -102,3 +107,5 @@ def write_archival_tiff(
         metadata=None,
         **options,
     )
+    append_exif_ifd(path, exif_entries(camera.captured if camera else "",
+                                       camera.serial if camera else "", provenance.created))

@@ -106,7 +106,7 @@ def test_xmp_provenance_is_embedded_and_parses(tmp_path):
     assert description.find("xmp:CreatorTool", ns).text == "scanstation 0.1.0"
 
 
-@pytest.mark.parametrize("compression", ["none", "deflate"])
+@pytest.mark.parametrize("compression", ["none", "lzw", "deflate"])
 def test_masters_are_in_strips_of_a_few_hundred_kilobytes_and_read_back_exactly(tmp_path,
                                                                                 compression):
     image = np.random.default_rng(1).integers(0, 65536, (1500, 2000, 3), dtype=np.uint16)
@@ -119,8 +119,8 @@ def test_masters_are_in_strips_of_a_few_hundred_kilobytes_and_read_back_exactly(
         assert np.array_equal(page.asarray(), image)
         assert page.rowsperstrip == 21  # 2000 px x 6 bytes a row: 21 rows in 256 KiB
         assert len(page.dataoffsets) == 72
-        assert int(page.compression) == (8 if compression == "deflate" else 1)
-        if compression == "deflate":
+        assert int(page.compression) == {"none": 1, "lzw": 5, "deflate": 8}[compression]
+        if compression != "none":
             assert int(page.predictor) == 2
             assert sum(page.databytecounts) < 0.8 * image.nbytes
         else:
@@ -128,6 +128,6 @@ def test_masters_are_in_strips_of_a_few_hundred_kilobytes_and_read_back_exactly(
 
 
 def test_an_unknown_compression_is_refused(tmp_path):
-    with pytest.raises(ValueError, match="compression must be one of none, deflate"):
+    with pytest.raises(ValueError, match="compression must be one of none, lzw, deflate"):
         write_archival_tiff(tmp_path / "x.tif", np.zeros((4, 4, 3), np.uint8), None,
-                            TiffProvenance("d", "s", datetime(2026, 12, 17)), "lzw")
+                            TiffProvenance("d", "s", datetime(2026, 12, 17)), "jpeg")

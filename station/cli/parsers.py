@@ -63,8 +63,9 @@ def add_restore_options(parser: argparse.ArgumentParser) -> None:
                         help="keep gradients where illumination and content edges cross")
     parser.add_argument("--no-smooth-shading", action="store_true",
                         help="do not divide out the fitted smooth lighting model")
-    parser.add_argument("--compression", choices=("none", "deflate"), default="none",
-                        help="the master's encoding: uncompressed (default) or lossless Deflate")
+    parser.add_argument("--compression", choices=("none", "lzw", "deflate"), default="none",
+                        help="the master's encoding: uncompressed (default), or lossless LZW "
+                             "(TIFF 6 baseline) or Deflate")
     parser.add_argument("--save-intermediates", action="store_true",
                         help="also write OUTDIR/intermediates/*.png (edge masks, shading)")
 

@@ -185,7 +185,7 @@ class ArchiveConfig(_Section):
     contact_name: str = ""  # Contact-Name when the scan names no operator
     contact_email: str = Field("", pattern=r"^$|^[^@\s]+@[^@\s]+$")  # Contact-Email
     rights: str = ""  # the rights statement of scans that name none of their own
-    compression: Literal["none", "deflate"] = "none"  # of the delivered masters
+    compression: Literal["none", "lzw", "deflate"] = "none"  # of the delivered masters
 
     def fields(self) -> dict[str, str]:
         """The fields that are set, for scan.json's ``archive``."""
