@@ -131,13 +131,23 @@ def camera_to_dict(camera: Camera) -> dict[str, object]:
 
 
 def calibration_document(
-    cameras: dict[str, Camera], rms: dict[str, float] | None = None
+    cameras: dict[str, Camera], rms: dict[str, float] | None = None,
+    colour: dict[str, object] | None = None,
 ) -> dict[str, object]:
-    """A calibration.json document for the given cameras."""
+    """A calibration.json document for the given cameras (and their colour corrections,
+    ``colour``: station calibrate colour's entries by camera name)."""
     document: dict[str, object] = {
         "format": CALIBRATION_FORMAT,
         "cameras": {name: camera_to_dict(cam) for name, cam in cameras.items()},
     }
     if rms is not None:
         document["rms"] = rms
+    if colour:
+        document["colour"] = colour
     return document
+
+
+def calibration_colour(path: Path) -> dict[str, object] | None:
+    """calibration.json's ``colour`` entries (station calibrate colour), None without any."""
+    colour = read_json_file(Path(path)).get("colour")
+    return colour if isinstance(colour, dict) and colour else None

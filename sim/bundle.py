@@ -20,6 +20,7 @@ import numpy as np
 
 from calibration.calibration_file import calibration_document
 from processing.ply_writer import write_ply_points
+from sim.camera_response import camera_colour
 from sim.cloud import Cloud, sample_cloud
 from sim.flat_page import FlatPage, render_flat_page
 from sim.render import render_still
@@ -95,12 +96,14 @@ def write_bundle(
     sixteen_bit: bool = False,
     title: str | None = None,
     overwrite: bool = False,
+    camera_response: bool = False,
 ) -> Path:
     """Render ``scene`` (a Scene or a catalogue name) and write its scan bundle to ``outdir``.
 
     ``still_size`` resamples the still camera (default: the scene's own). Cloud options are those
-    of sim.cloud.sample_cloud. An existing ``outdir`` raises FileExistsError unless
-    ``overwrite``. Returns the bundle path.
+    of sim.cloud.sample_cloud. ``camera_response``: the still camera's colours differ from sRGB
+    (sim.camera_response), as a real camera's do. An existing ``outdir`` raises FileExistsError
+    unless ``overwrite``. Returns the bundle path.
     """
     if isinstance(scene, str):
         scene = make_scene(scene) if still_size is None else make_scene(scene, still_size)
@@ -125,7 +128,8 @@ def write_bundle(
         (staging / "scan.json").write_text(json.dumps(scan, indent=2) + "\n")
         document = calibration_document({"still": scene.still})
         (staging / "calibration.json").write_text(json.dumps(document, indent=2) + "\n")
-        _write_png(staging / "still.png", with_sensor_noise(still.shaded, seed), sixteen_bit)
+        seen = camera_colour(still.shaded) if camera_response else still.shaded
+        _write_png(staging / "still.png", with_sensor_noise(seen, seed), sixteen_bit)
         write_ply_points(staging / "cloud.ply", cloud.points)
         truth_dir = staging / "ground_truth"
         truth_dir.mkdir()

@@ -433,3 +433,29 @@ class PosterArt(TextureContent):
                     cv2.FONT_HERSHEY_DUPLEX, 14.0 * ppm / 22.0, (235, 225, 170),
                     max(1, round(1.6 * ppm)), cv2.LINE_AA)
         return canvas.astype(np.float32) / 255.0
+
+
+@dataclass(frozen=True)
+class ColourChartArt(TextureContent):
+    """A 24-patch colour chart card (processing.colour_chart): the patches' reference colours,
+    sRGB-encoded, on a black card of the page's size."""
+
+    width: float = PAGE_WIDTH_MM
+    height: float = PAGE_HEIGHT_MM
+    px_per_mm: float = 4.0
+
+    def _draw(self, rows, cols):
+        from processing.colour_chart import (
+            CARD_BLACK,
+            PATCH_MM,
+            patch_centres_mm,
+            reference_linear_srgb,
+            srgb_encode,
+        )
+
+        image = np.full((rows, cols, 3), CARD_BLACK, np.float32)
+        colours = srgb_encode(reference_linear_srgb())
+        half = PATCH_MM / 2 * self.px_per_mm
+        for (x, y), colour in zip(patch_centres_mm() * self.px_per_mm, colours, strict=True):
+            image[round(y - half):round(y + half), round(x - half):round(x + half)] = colour
+        return image

@@ -75,12 +75,15 @@ def video_source(config: StationConfig, name: str, rig: SimulatedRigFiles) -> Fr
 
 def _still_png(sim: SimConfig) -> bytes:
     """The simulated still camera's picture of the scene, PNG-encoded."""
+    from sim.camera_response import camera_colour
     from sim.render import render_still
     from sim.scenes import make_scene
     from sim.sensor_noise import with_sensor_noise
 
-    rgb = with_sensor_noise(render_still(make_scene(sim.scene, tuple(sim.still_size))).shaded,
-                            seed=0)
+    rendered = render_still(make_scene(sim.scene, tuple(sim.still_size))).shaded
+    if sim.still_colour == "camera":
+        rendered = camera_colour(rendered)
+    rgb = with_sensor_noise(rendered, seed=0)
     bgr = cv2.cvtColor(np.clip(np.round(rgb * 255.0), 0, 255).astype(np.uint8),
                        cv2.COLOR_RGB2BGR)
     ok, data = cv2.imencode(".png", bgr)

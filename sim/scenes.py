@@ -15,6 +15,7 @@ from collections.abc import Callable
 
 from sim.content import (
     Checkerboard,
+    ColourChartArt,
     Content,
     CoverArt,
     LedgerArt,
@@ -105,6 +106,9 @@ _CATALOGUE: dict[str, tuple[str, Callable[[], tuple[Sheet, Content, Lighting]]]]
         "crossing the photograph's edge, directional light",
         lambda: (FoldedSheet(folds=(230.0,), inclinations_deg=(0.0, 28.0), direction_deg=30.0),
                  PosterArt(), KEY_LIGHT)),
+    "colour-chart": (
+        "a 24-patch colour chart card lying flat, directional light",
+        lambda: (FoldedSheet(folds=(), inclinations_deg=(0.0,)), ColourChartArt(), KEY_LIGHT)),
     "poster-oblique-fold-pointlight": (
         "poster, mostly dark navy, a halftone photograph, an oblique fold, near point light",
         lambda: (FoldedSheet(folds=(230.0,), inclinations_deg=(0.0, 28.0), direction_deg=30.0),
@@ -120,6 +124,7 @@ HARD_CONTENT_SCENES = ("ledger-oblique-fold", "ledger-oblique-fold-pointlight",
                        "poster-oblique-fold", "poster-oblique-fold-pointlight")
 FIG9_SCENES = (*SHARP_FOLD_SCENES, "photo-cone", "map-curl", *SMOOTH_SHADING_SCENES,
                *COVER_SCENES, *HARD_CONTENT_SCENES)
+COLOUR_SCENES = ("colour-chart",)  # targets for the colour calibration
 SCENE_NAMES = tuple(_CATALOGUE)
 
 

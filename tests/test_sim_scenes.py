@@ -11,6 +11,7 @@ from sim.cloud import visible_from
 from sim.content import Checkerboard
 from sim.lighting import DirectionalLight, PointLight
 from sim.scenes import (
+    COLOUR_SCENES,
     FIG8_SCENES,
     FIG9_SCENES,
     SCENE_NAMES,
@@ -25,8 +26,8 @@ SMALL = (384, 256)
 
 
 def test_catalogue_groups() -> None:
-    assert len(SCENE_NAMES) == len(set(SCENE_NAMES)) == 19
-    assert set(FIG8_SCENES) | set(FIG9_SCENES) == set(SCENE_NAMES)
+    assert len(SCENE_NAMES) == len(set(SCENE_NAMES)) == 20
+    assert set(FIG8_SCENES) | set(FIG9_SCENES) | set(COLOUR_SCENES) == set(SCENE_NAMES)
     assert len(FIG8_SCENES) == 6 and len(FIG9_SCENES) == 13
     for name in FIG8_SCENES:
         scene = make_scene(name, SMALL)

@@ -90,6 +90,15 @@ def add_calibrate_parser(subparsers: argparse._SubParsersAction) -> None:
                              "world frame (default: the left camera frame)")
     stereo.add_argument("--yaml", type=Path, metavar="FILE", help="also write OpenCV YAML")
 
+    colour = kinds.add_parser("colour", help="fit the still camera's colour correction on a "
+                                             "24-patch chart", parents=[home_option()])
+    colour.add_argument("--image", required=True, type=Path,
+                        help="a still of the chart lying on the table under the station's light")
+    colour.add_argument("--calibration", required=True, type=Path,
+                        help="the calibration.json (with the still camera) to add it to")
+    colour.add_argument("-o", "--output", type=Path,
+                        help="where to write it (default: --calibration itself)")
+
     still = kinds.add_parser("still", help="register the still camera into a stereo calibration",
                              parents=[home_option()])
     still.add_argument("--still", required=True, metavar="GLOB",

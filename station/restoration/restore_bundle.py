@@ -16,6 +16,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from calibration.calibration_file import calibration_colour
+from processing.colour_correction import METHOD, correct_image
 from processing.errors import InputError
 from processing.mesh_previews import mesh_previews, over_white
 from processing.metadata_text import metadata_line, review_line
@@ -44,6 +46,35 @@ def still_as_float(bundle: ScanBundle) -> np.ndarray:
     """The still image as float32 RGB in [0, 1]."""
     top = 65535.0 if bundle.bit_depth == 16 else 255.0
     return bundle.still.astype(np.float32) / np.float32(top)
+
+
+def still_colour(bundle: ScanBundle) -> dict[str, object] | None:
+    """The still camera's colour correction in the bundle's calibration.json (``colour.still``,
+    station calibrate colour), None without one; a malformed one is an InputError."""
+    colour = calibration_colour(bundle.path / "calibration.json")
+    entry = colour.get("still") if colour else None
+    if entry is None:
+        return None
+    matrix = np.asarray(entry.get("matrix") if isinstance(entry, dict) else None, dtype=object)
+    if matrix.shape != (3, 6) or not all(isinstance(v, int | float) for v in matrix.ravel()) \
+            or not np.isfinite(matrix.astype(np.float64)).all():
+        raise InputError(bundle.path / "calibration.json",
+                         "colour.still.matrix must be 3 rows of 6 finite numbers")
+    return entry
+
+
+def colour_corrected_still(bundle: ScanBundle) -> tuple[np.ndarray, dict[str, object]]:
+    """The still as float32 RGB in [0, 1], through the camera's colour correction when the
+    calibration has one, and what was done (report.json's ``colour``)."""
+    still = still_as_float(bundle)
+    entry = still_colour(bundle)
+    if entry is None:
+        return still, {"corrected": False,
+                       "note": "no colour calibration: the camera's colours as it gave them"}
+    corrected = correct_image(still, np.asarray(entry["matrix"], dtype=np.float64))
+    return corrected, {"corrected": True, "method": entry.get("method", METHOD),
+                       "calibrated": entry.get("created"),
+                       "chart_delta_e_2000": entry.get("delta_e_2000")}
 
 
 def _write_png(path: Path, image: np.ndarray) -> None:
@@ -75,7 +106,11 @@ def _restoration_steps(options: RestoreOptions, result: RestoreResult) -> str:
     """The restoration's steps and parameters, and what its self-checks let it apply."""
     shading = result.report.get("shading")
     applied = shading.get("applied") if isinstance(shading, dict) else None
-    return options.describe() + (f"; shading correction applied: {applied}" if applied else "")
+    colour = result.report.get("colour")
+    corrected = isinstance(colour, dict) and colour.get("corrected")
+    return ((f"colour correction ({colour['method']}, calibrated {colour['calibrated']}); "
+             if corrected else "") + options.describe()
+            + (f"; shading correction applied: {applied}" if applied else ""))
 
 
 def _write_outputs(
@@ -152,10 +187,11 @@ def restore_bundle(
     told each stage as it begins: ``loading``, the pipeline's stages, ``writing``."""
     on_stage("loading")
     bundle = load_bundle(bundle_dir)
+    still, colour = colour_corrected_still(bundle)
     try:
         with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
             warnings.simplefilter("ignore", RuntimeWarning)
-            result = restore(still_as_float(bundle), bundle.still_camera, bundle.points,
+            result = restore(still, bundle.still_camera, bundle.points,
                              bundle.faces, options, on_stage)
     except InputError as exc:  # the pipeline names a stage; the operator needs the file
         raise InputError(bundle.path / "cloud.ply",
@@ -167,6 +203,7 @@ def restore_bundle(
         with tempfile.TemporaryDirectory(prefix=".staging-", dir=outdir) as tmp:
             staging = Path(tmp)
             on_stage("writing")
+            result.report["colour"] = colour
             _write_outputs(staging, bundle, result, options, save_intermediates)
             _publish(staging, outdir)
     except BaseException:

@@ -122,6 +122,7 @@ class SimConfig(_Section):
     scene: str = "checker-folds"
     time_scale: float = Field(1.0, gt=0)
     still_size: tuple[int, int] = (768, 512)
+    still_colour: Literal["srgb", "camera"] = "srgb"  # camera: a sensor's own colours
     laser_origin_mm: tuple[float, float, float] = (0.0, -60.0, 700.0)
     ptu_aux_command: str = Field("XO", pattern=r"^[A-Za-z]{1,4}$")  # the simulated output
     ptu_resolution_arcsec: float = Field(185.1428, gt=0)  # a PTU-D46 in half step (power-on)
