@@ -1,41 +1,61 @@
-"""An sRGB ICC profile (ICC.1:2001-04, version 2.1) built from the IEC 61966-2-1 definition.
+"""ICC profiles (ICC.1:2001-04, version 2.1, display class, matrix/TRC) of the colour spaces a
+master may be delivered in, and the conversion of a restored page into them.
 
-Embedded in every archival TIFF so that colour-managed viewers show the restored document as
-sRGB. Primaries are the sRGB ones chromatically adapted to the D50 profile connection space
-(Bradford), the tone curves sample the sRGB transfer function.
+Spaces (colour-science's definitions of their primaries, white points and transfer functions):
+``sRGB`` (IEC 61966-2-1), ``Adobe RGB (1998)`` and ``eciRGB v2`` (ECI, ISO 22028-4's
+wide-gamut space for print and archives, D50 white, L* tone curve). A profile's colorants are
+the space's RGB-to-XYZ matrix adapted to the D50 profile connection space (Bradford), its tone
+curves sample the space's decoding function. Profiles are checked against littlecms (through
+Pillow's ImageCms) in the tests.
 """
 
 from __future__ import annotations
 
 import struct
+from functools import cache
 
 import numpy as np
 
+from processing.colour_chart import colour_science
+
+SPACES = {"sRGB": "sRGB", "Adobe RGB (1998)": "Adobe RGB (1998)", "eciRGB v2": "ECI RGB v2"}
+DESCRIPTIONS = {"sRGB": "sRGB IEC61966-2.1", "Adobe RGB (1998)": "Adobe RGB (1998)",
+                "eciRGB v2": "eciRGB v2"}
 D50 = (0.9642, 1.0, 0.8249)
-SRGB_D50_PRIMARIES = {
-    "rXYZ": (0.4361, 0.2225, 0.0139),
-    "gXYZ": (0.3851, 0.7169, 0.0971),
-    "bXYZ": (0.1431, 0.0606, 0.7141),
-}
 CURVE_SAMPLES = 1024
 
 
-def srgb_to_linear(encoded: np.ndarray) -> np.ndarray:
-    """The sRGB decoding function (IEC 61966-2-1), for values in [0, 1]."""
-    encoded = np.asarray(encoded, dtype=np.float64)
-    return np.where(encoded <= 0.04045, encoded / 12.92, ((encoded + 0.055) / 1.055) ** 2.4)
+def _space(name: str):
+    if name not in SPACES:
+        raise ValueError(f"colour space must be one of {', '.join(SPACES)}, not {name!r}")
+    return colour_science().RGB_COLOURSPACES[SPACES[name]]
+
+
+def d50_colorants(name: str) -> np.ndarray:
+    """(3, 3) the XYZ (D50) of the space's red, green and blue, one per row."""
+    colour = colour_science()
+    space = _space(name)
+    d50 = colour.xyY_to_XYZ([*colour.XYZ_to_xy(np.array(D50)), 1.0])
+    white = colour.xy_to_XYZ(space.whitepoint)
+    adapt = colour.adaptation.matrix_chromatic_adaptation_VonKries(white, d50, "Bradford")
+    return (adapt @ space.matrix_RGB_to_XYZ).T
+
+
+def decoding_curve(name: str, samples: int = CURVE_SAMPLES) -> np.ndarray:
+    """The space's decoding (encoded to linear) at ``samples`` even steps of [0, 1]."""
+    return np.asarray(_space(name).cctf_decoding(np.linspace(0.0, 1.0, samples)))
 
 
 def _s15fixed16(value: float) -> bytes:
     return struct.pack(">i", round(value * 65536))
 
 
-def _xyz_tag(xyz: tuple[float, float, float]) -> bytes:
-    return b"XYZ " + bytes(4) + b"".join(_s15fixed16(v) for v in xyz)
+def _xyz_tag(xyz: tuple[float, float, float] | np.ndarray) -> bytes:
+    return b"XYZ " + bytes(4) + b"".join(_s15fixed16(float(v)) for v in xyz)
 
 
-def _curve_tag() -> bytes:
-    samples = srgb_to_linear(np.linspace(0.0, 1.0, CURVE_SAMPLES))
+def _curve_tag(name: str) -> bytes:
+    samples = np.clip(decoding_curve(name), 0.0, 1.0)
     table = np.round(samples * 65535).astype(">u2").tobytes()
     return b"curv" + bytes(4) + struct.pack(">I", CURVE_SAMPLES) + table
 
@@ -56,14 +76,17 @@ def _pad4(data: bytes) -> bytes:
     return data + bytes(-len(data) % 4)
 
 
-def srgb_icc_profile() -> bytes:
-    """The bytes of a display-class sRGB profile with matrix/TRC tags."""
-    curve = _curve_tag()
+@cache
+def icc_profile(name: str = "sRGB") -> bytes:
+    """The bytes of the display-class matrix/TRC profile of the space ``name`` (SPACES)."""
+    curve = _curve_tag(name)
+    colorants = d50_colorants(name)
     tags: list[tuple[bytes, bytes]] = [
-        (b"desc", _description_tag("sRGB IEC61966-2.1")),
+        (b"desc", _description_tag(DESCRIPTIONS[name])),
         (b"cprt", _text_tag("No copyright, use freely")),
         (b"wtpt", _xyz_tag(D50)),
-        *((name.encode(), _xyz_tag(xyz)) for name, xyz in SRGB_D50_PRIMARIES.items()),
+        *((key, _xyz_tag(xyz)) for key, xyz in zip((b"rXYZ", b"gXYZ", b"bXYZ"), colorants,
+                                                   strict=True)),
         (b"rTRC", curve),
         (b"gTRC", curve),
         (b"bTRC", curve),
@@ -85,3 +108,15 @@ def srgb_icc_profile() -> bytes:
     )
     assert len(header) == 128
     return header + struct.pack(">I", len(tags)) + b"".join(entries) + body
+
+
+def from_srgb(image: np.ndarray, name: str) -> np.ndarray:
+    """An sRGB-encoded image (H, W, 3) in [0, 1] in the space ``name``, encoded, clipped to
+    [0, 1] (float32); the image itself for sRGB."""
+    if name == "sRGB":
+        return image
+    _space(name)
+    converted = colour_science().RGB_to_RGB(
+        np.asarray(image, np.float64), "sRGB", SPACES[name], chromatic_adaptation_transform=
+        "Bradford", apply_cctf_decoding=True, apply_cctf_encoding=True)
+    return np.clip(converted, 0.0, 1.0).astype(np.float32)

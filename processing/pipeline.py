@@ -37,6 +37,7 @@ class RestoreOptions:
     mesh_spacing_px: float = DEFAULT_MESH_SPACING_PX
     shading_options: ShadingOptions = field(default_factory=ShadingOptions)
     compression: str = "none"  # of the master: "none", "lzw" or "deflate" (tiff_writer)
+    colour_space: str = "sRGB"  # of the master (processing.icc_profile.SPACES)
 
     def describe(self) -> str:
         """One line naming every step and parameter, for the TIFF ImageDescription."""

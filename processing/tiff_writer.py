@@ -1,4 +1,5 @@
-"""Archival TIFF output: true resolution tags, provenance tags (and XMP), an sRGB profile.
+"""Archival TIFF output: true resolution tags, provenance tags (and XMP), the ICC profile of
+its colour space (sRGB, Adobe RGB (1998) or eciRGB v2).
 
 Pixels are stored in strips of about STRIP_BYTES (a reader never has to take the whole image
 in one piece), uncompressed or losslessly compressed with horizontal differencing: LZW (TIFF 6
@@ -21,8 +22,8 @@ from pathlib import Path
 import numpy as np
 import tifffile
 
-from processing.exif_ifd import PLACEHOLDER_TAG, append_exif_ifd, exif_entries
-from processing.icc_profile import srgb_icc_profile
+from processing.exif_ifd import PLACEHOLDER_TAG, SRGB, UNCALIBRATED, append_exif_ifd, exif_entries
+from processing.icc_profile import icc_profile
 from processing.metadata_text import ascii_form
 from processing.xmp_packet import XMP_TAG, CameraRecord
 
@@ -66,11 +67,12 @@ def rows_per_strip(image: np.ndarray) -> int:
 
 def write_archival_tiff(
     path: Path, image: np.ndarray, dpi: float | None, provenance: TiffProvenance,
-    compression: str = "none",
+    compression: str = "none", colour_space: str = "sRGB",
 ) -> None:
     """Write RGB or RGBA (uint8/uint16) in strips of about STRIP_BYTES, uncompressed or
     losslessly compressed (``compression``: one of COMPRESSIONS), with ResolutionUnit inch when
-    dpi is known."""
+    dpi is known, and the ICC profile of ``colour_space`` (processing.icc_profile.SPACES) that
+    its pixels are in."""
     if image.ndim != 3 or image.shape[2] not in (3, 4):
         raise ValueError(f"expected an RGB or RGBA image, got shape {image.shape}")
     if compression not in COMPRESSIONS:
@@ -102,10 +104,11 @@ def write_archival_tiff(
         description=ascii_form(provenance.description),
         software=ascii_form(provenance.software),
         datetime=provenance.created.strftime("%Y:%m:%d %H:%M:%S"),
-        iccprofile=srgb_icc_profile(),
+        iccprofile=icc_profile(colour_space),
         extratags=extratags,
         metadata=None,
         **options,
     )
     append_exif_ifd(path, exif_entries(camera.captured if camera else "",
-                                       camera.serial if camera else "", provenance.created))
+                                       camera.serial if camera else "", provenance.created,
+                                       SRGB if colour_space == "sRGB" else UNCALIBRATED))

@@ -3,8 +3,9 @@ XMLPacket tag (700), built with an XML library (ElementTree) so that any text is
 XML requires.
 
 It holds the title, description, identifier and creator (Dublin Core), the rights statement
-(dc:rights, xmpRights:Marked) and the institution the document belongs to (photoshop:Source,
-IPTC Core's "Source"), the creating software and date, the still camera that captured the page
+(dc:rights, xmpRights:Marked), the institution the document belongs to (photoshop:Source,
+IPTC Core's "Source") and the name of the master's ICC profile (photoshop:ICCProfile), the
+creating software and date, the still camera that captured the page
 (tiff:Make, tiff:Model, exifEX:BodySerialNumber of CIPA DC-010, exif:DateTimeOriginal), and the
 capture and processing history (xmpMM:History, one stEvt event per step with its parameters).
 People's text may be in any script; characters XML 1.0 does not allow (control characters,
@@ -103,7 +104,7 @@ def _history(parent: ET.Element, events: list[HistoryEvent]) -> None:
 def xmp_packet(*, title: str, identifier: str, description: str, software: str,
                created: datetime, creator: str | None = None,
                camera: CameraRecord | None = None, rights: str | None = None,
-               source: str | None = None,
+               source: str | None = None, icc_profile: str | None = None,
                history: list[HistoryEvent] | None = None) -> bytes:
     """The packet as UTF-8 bytes."""
     meta = ET.Element(_q("x:xmpmeta"))
@@ -120,6 +121,7 @@ def xmp_packet(*, title: str, identifier: str, description: str, software: str,
         _alt(node, "dc:rights", rights)
         _simple(node, "xmpRights:Marked", "True")
     _simple(node, "photoshop:Source", source or "")
+    _simple(node, "photoshop:ICCProfile", icc_profile or "")
     _simple(node, "xmp:CreatorTool", software)
     _simple(node, "xmp:CreateDate", created.isoformat(timespec="seconds"))
     if camera is not None:

@@ -75,6 +75,7 @@ def video_source(config: StationConfig, name: str, rig: SimulatedRigFiles) -> Fr
 
 def _still_png(sim: SimConfig) -> bytes:
     """The simulated still camera's picture of the scene, PNG-encoded."""
+    from processing.colour_chart import srgb_decode
     from sim.camera_response import camera_colour
     from sim.render import render_still
     from sim.scenes import make_scene
@@ -84,9 +85,11 @@ def _still_png(sim: SimConfig) -> bytes:
     if sim.still_colour == "camera":
         rendered = camera_colour(rendered)
     rgb = with_sensor_noise(rendered, seed=0)
-    bgr = cv2.cvtColor(np.clip(np.round(rgb * 255.0), 0, 255).astype(np.uint8),
-                       cv2.COLOR_RGB2BGR)
-    ok, data = cv2.imencode(".png", bgr)
+    if sim.still_bits == 16:  # linear light, as a raw converter gives it
+        pixels = np.clip(np.round(srgb_decode(rgb) * 65535.0), 0, 65535).astype(np.uint16)
+    else:
+        pixels = np.clip(np.round(rgb * 255.0), 0, 255).astype(np.uint8)
+    ok, data = cv2.imencode(".png", cv2.cvtColor(pixels, cv2.COLOR_RGB2BGR))
     if not ok:
         raise OSError("could not encode the simulated still image")
     return data.tobytes()

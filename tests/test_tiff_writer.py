@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import tifffile
 
-from processing.icc_profile import srgb_icc_profile, srgb_to_linear
+from processing.colour_chart import srgb_decode
+from processing.icc_profile import icc_profile
 from processing.tiff_writer import TiffProvenance, quantize, write_archival_tiff
 
 
@@ -26,7 +27,7 @@ def test_tags_and_pixels_survive(tmp_path):
     assert tags["Software"] == "sw 1"
     assert tags["DateTime"] == "2026:01:02 03:04:05"
     assert tags["Artist"] == "Ann"
-    assert tags["InterColorProfile"] == srgb_icc_profile()
+    assert tags["InterColorProfile"] == icc_profile("sRGB")
 
 
 @pytest.mark.parametrize("text", ["Carte de l\u2019\u00cele d\u2019Ol\u00e9ron",
@@ -59,7 +60,7 @@ def test_fractional_dpi_is_kept(tmp_path):
 
 
 def test_icc_profile_structure():
-    profile = srgb_icc_profile()
+    profile = icc_profile("sRGB")
     assert struct.unpack(">I", profile[:4])[0] == len(profile)
     assert profile[12:24] == b"mntrRGB XYZ " and profile[36:40] == b"acsp"
     count = struct.unpack(">I", profile[128:132])[0]
@@ -74,7 +75,10 @@ def test_icc_profile_structure():
                      for j in range(3)] for k in (b"rXYZ", b"gXYZ", b"bXYZ")])
     np.testing.assert_allclose(xyz.sum(axis=0), [0.9642, 1.0, 0.8249], atol=2e-3)
     curve = np.frombuffer(tags[b"rTRC"][12:], ">u2") / 65535
-    np.testing.assert_allclose(curve, srgb_to_linear(np.linspace(0, 1, len(curve))), atol=1e-4)
+    np.testing.assert_allclose(curve, srgb_decode(np.linspace(0, 1, len(curve))), atol=1e-4)
+    # IEC 61966-2-1's colorants adapted to D50 (as published with the sRGB profile)
+    np.testing.assert_allclose(xyz, [[0.4361, 0.2225, 0.0139], [0.3851, 0.7169, 0.0971],
+                                     [0.1431, 0.0606, 0.7141]], atol=1.5e-3)
 
 
 def test_quantize_rounds_and_clips():

@@ -66,6 +66,9 @@ def add_restore_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--compression", choices=("none", "lzw", "deflate"), default="none",
                         help="the master's encoding: uncompressed (default), or lossless LZW "
                              "(TIFF 6 baseline) or Deflate")
+    parser.add_argument("--colour-space", choices=("sRGB", "Adobe RGB (1998)", "eciRGB v2"),
+                        default="sRGB", help="the master's colour space, declared by its ICC "
+                                             "profile (default sRGB)")
     parser.add_argument("--save-intermediates", action="store_true",
                         help="also write OUTDIR/intermediates/*.png (edge masks, shading)")
 

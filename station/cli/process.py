@@ -21,6 +21,7 @@ def restore_options(args: argparse.Namespace) -> RestoreOptions:
         dpi=args.dpi,
         mesh_spacing_px=args.mesh_spacing,
         compression=args.compression,
+        colour_space=args.colour_space,
         shading_options=ShadingOptions(
             edges=not args.no_illumination_edges,
             bleed=not args.no_bleed_correction,

@@ -164,7 +164,8 @@ class Worker:
                     self.client.call("progress", worker=self.name, **progress)
                 except (PeerTimeoutError, RemoteError) as exc:
                     log.warning("%s: progress not sent: %s", self.name, exc)
-        options = RestoreOptions(compression=self.config.archive.compression)
+        options = RestoreOptions(compression=self.config.archive.compression,
+                                 colour_space=self.config.archive.colour_space)
         try:
             if self.config.remote is None:
                 restore_bundle(Path(job.bundle), work, options, save_intermediates=True,

@@ -17,8 +17,10 @@ import cv2
 import numpy as np
 
 from calibration.calibration_file import calibration_colour
-from processing.colour_correction import METHOD, correct_image
+from processing.colour_chart import srgb_encode
+from processing.colour_correction import METHOD, correct_image, corrected_linear
 from processing.errors import InputError
+from processing.icc_profile import DESCRIPTIONS, from_srgb
 from processing.mesh_previews import mesh_previews, over_white
 from processing.metadata_text import metadata_line, review_line
 from processing.pipeline import RestoreOptions, RestoreResult, restore
@@ -63,18 +65,34 @@ def still_colour(bundle: ScanBundle) -> dict[str, object] | None:
     return entry
 
 
+def still_encoding(bundle: ScanBundle) -> str:
+    """How the still's values encode light (scan.json ``still_encoding``): ``srgb`` (the
+    default, a camera's JPEG or TIFF) or ``linear`` (raw-converted data)."""
+    encoding = bundle.scan.get("still_encoding", "srgb")
+    if encoding not in ("srgb", "linear"):
+        raise InputError(bundle.path / "scan.json",
+                         f"still_encoding is {encoding!r}, expected 'srgb' or 'linear'")
+    return str(encoding)
+
+
 def colour_corrected_still(bundle: ScanBundle) -> tuple[np.ndarray, dict[str, object]]:
-    """The still as float32 RGB in [0, 1], through the camera's colour correction when the
-    calibration has one, and what was done (report.json's ``colour``)."""
+    """The still as float32 sRGB-encoded RGB in [0, 1] (a linear still encoded), through the
+    camera's colour correction when the calibration has one, and what was done (report.json's
+    ``colour``)."""
     still = still_as_float(bundle)
+    linear = still_encoding(bundle) == "linear"
     entry = still_colour(bundle)
+    done: dict[str, object] = {"still_encoding": "linear" if linear else "srgb"}
     if entry is None:
-        return still, {"corrected": False,
-                       "note": "no colour calibration: the camera's colours as it gave them"}
-    corrected = correct_image(still, np.asarray(entry["matrix"], dtype=np.float64))
-    return corrected, {"corrected": True, "method": entry.get("method", METHOD),
-                       "calibrated": entry.get("created"),
-                       "chart_delta_e_2000": entry.get("delta_e_2000")}
+        still = srgb_encode(still).astype(np.float32) if linear else still
+        return still, done | {"corrected": False, "note": "no colour calibration: the "
+                                                          "camera's colours as it gave them"}
+    matrix = np.asarray(entry["matrix"], dtype=np.float64)
+    corrected = (srgb_encode(corrected_linear(still, matrix)).astype(np.float32) if linear
+                 else correct_image(still, matrix))
+    return corrected, done | {"corrected": True, "method": entry.get("method", METHOD),
+                              "calibrated": entry.get("created"),
+                              "chart_delta_e_2000": entry.get("delta_e_2000")}
 
 
 def _write_png(path: Path, image: np.ndarray) -> None:
@@ -137,17 +155,22 @@ def _write_outputs(
         xmp=xmp_packet(title=title, identifier=str(bundle.scan["scan_id"]),
                        description=description, software=SOFTWARE, created=created,
                        creator=artist, camera=camera, **belongs,
+                       icc_profile=DESCRIPTIONS[options.colour_space],
                        history=history(bundle.scan, bundle.path / "calibration.json", camera,
                                        SOFTWARE, created, _restoration_steps(options, result))),
         camera=camera, copyright=belongs["rights"] or None,
     )
-    pixels = quantize(result.image, bundle.bit_depth)
+    image = result.image
+    if options.colour_space != "sRGB":
+        image = np.concatenate([from_srgb(image[..., :3], options.colour_space),
+                                image[..., 3:]], axis=2)
+    pixels = quantize(image, bundle.bit_depth)
     if pixels.shape[2] == 4:  # the page's pixels go to mask.png; the master is RGB on white
         top = 255 if bundle.bit_depth == 8 else 65535
         _write_png(staging / "mask.png", pixels[..., 3] > top // 2)
         pixels = np.rint(over_white(pixels, top)).astype(pixels.dtype)
     write_archival_tiff(staging / "restored.tif", pixels, result.dpi, provenance,
-                        options.compression)
+                        options.compression, options.colour_space)
     report = {"scan_id": bundle.scan["scan_id"], "options": options.describe(), **result.report}
     (staging / "report.json").write_text(json.dumps(report, indent=2, default=float) + "\n")
     if save_intermediates:
@@ -203,7 +226,7 @@ def restore_bundle(
         with tempfile.TemporaryDirectory(prefix=".staging-", dir=outdir) as tmp:
             staging = Path(tmp)
             on_stage("writing")
-            result.report["colour"] = colour
+            result.report["colour"] = colour | {"space": options.colour_space}
             _write_outputs(staging, bundle, result, options, save_intermediates)
             _publish(staging, outdir)
     except BaseException:

@@ -53,6 +53,7 @@ class StillConfig(_Section):
     product_id: int = Field(0, ge=0, le=0xFFFF)
     serial: str | None = None
     capture_timeout_s: float = Field(30.0, gt=0)
+    encoding: Literal["srgb", "linear"] = "srgb"  # of its pictures (linear: raw-converted data)
 
     @model_validator(mode="after")
     def _ids_for_usb(self) -> StillConfig:
@@ -123,6 +124,7 @@ class SimConfig(_Section):
     time_scale: float = Field(1.0, gt=0)
     still_size: tuple[int, int] = (768, 512)
     still_colour: Literal["srgb", "camera"] = "srgb"  # camera: a sensor's own colours
+    still_bits: Literal[8, 16] = 8  # 16: linear data, as from a raw converter
     laser_origin_mm: tuple[float, float, float] = (0.0, -60.0, 700.0)
     ptu_aux_command: str = Field("XO", pattern=r"^[A-Za-z]{1,4}$")  # the simulated output
     ptu_resolution_arcsec: float = Field(185.1428, gt=0)  # a PTU-D46 in half step (power-on)
@@ -187,11 +189,12 @@ class ArchiveConfig(_Section):
     contact_email: str = Field("", pattern=r"^$|^[^@\s]+@[^@\s]+$")  # Contact-Email
     rights: str = ""  # the rights statement of scans that name none of their own
     compression: Literal["none", "lzw", "deflate"] = "none"  # of the delivered masters
+    colour_space: Literal["sRGB", "Adobe RGB (1998)", "eciRGB v2"] = "sRGB"  # of the masters
 
     def fields(self) -> dict[str, str]:
         """The fields that are set, for scan.json's ``archive``."""
         return {key: value for key, value in self.model_dump().items()
-                if value and key != "compression"}
+                if value and key not in ("compression", "colour_space")}
 
 
 class StationConfig(_Section):
@@ -233,6 +236,9 @@ class StationConfig(_Section):
             simulated.append("still")
         if simulated and self.sim is None:
             raise ValueError(f"{simulated[0]} is simulated but there is no [sim] section")
+        if self.sim is not None and self.sim.still_bits == 16 and self.still.encoding != "linear":
+            raise ValueError('sim.still_bits = 16 gives linear data: set still.encoding = '
+                             '"linear"')
         if self.sim is None and not self.pantilt.port:
             raise ValueError("pantilt.port is required for a real rig")
         if self.sim is None and self.pantilt.laser is None:

@@ -173,6 +173,7 @@ def scan_to_bundle(config: StationConfig, home: StationHome, publisher: StatusPu
     colours = cloud_colours(points, cameras["still"], result.still)
     suffix = image_suffix(result.still, "the still camera's picture")
     scan = scan_document(scan_id, title, source="sweep", mode=config.sweep.mode,
+                         still_encoding=config.still.encoding,
                          sweep=result.stats.as_dict(), devices=devices,
                          **({"still_captured": result.still_captured}
                             if result.still_captured else {}),
