@@ -132,18 +132,17 @@ def camera_to_dict(camera: Camera) -> dict[str, object]:
 
 def calibration_document(
     cameras: dict[str, Camera], rms: dict[str, float] | None = None,
-    colour: dict[str, object] | None = None,
+    **provenance: object,
 ) -> dict[str, object]:
-    """A calibration.json document for the given cameras (and their colour corrections,
-    ``colour``: station calibrate colour's entries by camera name)."""
+    """A calibration.json document for the given cameras, with ``provenance`` (``created``,
+    ISO 8601; ``colour``: station calibrate colour's entries by camera name) where given."""
     document: dict[str, object] = {
         "format": CALIBRATION_FORMAT,
         "cameras": {name: camera_to_dict(cam) for name, cam in cameras.items()},
     }
     if rms is not None:
         document["rms"] = rms
-    if colour:
-        document["colour"] = colour
+    document |= {key: value for key, value in provenance.items() if value}
     return document
 
 
@@ -151,3 +150,10 @@ def calibration_colour(path: Path) -> dict[str, object] | None:
     """calibration.json's ``colour`` entries (station calibrate colour), None without any."""
     colour = read_json_file(Path(path)).get("colour")
     return colour if isinstance(colour, dict) and colour else None
+
+
+def calibration_provenance(path: Path) -> dict[str, object]:
+    """What a scan keeps of the calibration it was made with, beside its cameras: when it was
+    made (``created``) and the colour corrections (``colour``), those the file has."""
+    document = read_json_file(Path(path))
+    return {key: document[key] for key in ("created", "colour") if document.get(key)}

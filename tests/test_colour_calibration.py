@@ -29,6 +29,7 @@ from sim.render import render_still
 from sim.scenes import make_scene
 from sim.sensor_noise import with_sensor_noise
 from station.cli import main
+from station.formats.bag import deliver
 from station.restoration.restore_bundle import restore_bundle
 
 SIZE = (1536, 1024)
@@ -127,8 +128,11 @@ def test_a_scan_of_the_chart_is_delivered_in_its_measured_colours(tmp_path, rend
     shutil.copy(calibrated, bundle / "calibration.json")
     out = restore_bundle(bundle, tmp_path / "out", RestoreOptions(shading=False))
     assert out.report["colour"]["corrected"] is True
-    page = cv2.imread(str(tmp_path / "out" / "mask.png"), cv2.IMREAD_GRAYSCALE) > 127
-    image = cv2.cvtColor(cv2.imread(str(out.restored)), cv2.COLOR_BGR2RGB) / 255.0
+    (tmp_path / "watch").mkdir()
+    bag = deliver({"scan_id": "chart-1", "title": "ColorChecker"}, bundle, tmp_path / "out",
+                  tmp_path / "watch") / "data"
+    page = cv2.imread(str(bag / "mask.png"), cv2.IMREAD_GRAYSCALE) > 127
+    image = cv2.cvtColor(cv2.imread(str(bag / "restored.tif")), cv2.COLOR_BGR2RGB) / 255.0
     rows, cols = np.nonzero(page)
     scale = np.array([(cols.max() - cols.min()) / CARD_MM[0],
                       (rows.max() - rows.min()) / CARD_MM[1]])

@@ -26,8 +26,12 @@ def bundle(tmp_path_factory: pytest.TempPathFactory) -> Path:
                         still_size=(192, 128), spacing=3.0)
 
 
-def _restored(bundle: Path, folder: Path, **fields: object) -> Path:
+def _restored(bundle: Path, folder: Path, calibrated: str | None = None,
+              **fields: object) -> Path:
     copy = shutil.copytree(bundle, folder / "bundle")
+    if calibrated:
+        document = json.loads((copy / "calibration.json").read_text()) | {"created": calibrated}
+        (copy / "calibration.json").write_text(json.dumps(document))
     scan = json.loads((copy / "scan.json").read_text(encoding="utf-8")) | fields
     (copy / "scan.json").write_text(json.dumps(scan, ensure_ascii=False), encoding="utf-8")
     return restore_bundle(copy, folder / "out", RestoreOptions(flatten=False)).restored
@@ -56,7 +60,7 @@ def test_text_xml_forbids_is_removed_and_the_packet_stays_well_formed(bundle, tm
 
 def test_rights_owner_and_history_reach_the_master(bundle, tmp_path):
     rights = "© Bibliothèque nationale — CC BY 4.0"
-    tiff = _restored(bundle, tmp_path, rights=rights,
+    tiff = _restored(bundle, tmp_path, calibrated="2026-12-01T09:30:00+00:00", rights=rights,
                      archive={"institution": "Национальная библиотека"},
                      sweep={"pairs": 640, "stripes_found": 612}, mode="continuous")
     root = _xmp(tiff)
@@ -69,6 +73,7 @@ def test_rights_owner_and_history_reach_the_master(bundle, tmp_path):
     measured = events[0].find("stEvt:parameters", NAMESPACES).text
     assert "612 stripes of 640 frame pairs" in measured
     assert calibration_id(tmp_path / "bundle" / "calibration.json") in measured
+    assert measured.endswith("of 2026-12-01T09:30:00+00:00")
     restored = events[1].find("stEvt:parameters", NAMESPACES).text
     assert restored.startswith("page outline") and "shading correction applied: " in restored
     with tifffile.TiffFile(tiff) as tif:

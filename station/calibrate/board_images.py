@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+from datetime import UTC, datetime
 from pathlib import Path
 
 import cv2
@@ -40,6 +41,11 @@ from processing.camera import Camera
 from processing.errors import InputError
 from processing.json_input import read_json_file
 from station.runtime.atomic_files import write_file_atomically
+
+
+def _now() -> str:
+    """The calibration's date, ISO 8601 in UTC."""
+    return datetime.now(UTC).isoformat(timespec="seconds")
 
 
 def _warn(message: str) -> None:
@@ -136,7 +142,7 @@ def calibrate_stereo_pair(*, left: str, right: str, board: str, output: Path,
     report = stereo_report(stereo, spec, left_views, right_views)
     rms = {"left": stereo.left_mono.rms, "right": stereo.right_mono.rms, "stereo": stereo.rms}
     cameras = {"left": stereo.left, "right": stereo.right}
-    document = calibration_document(cameras, rms)
+    document = calibration_document(cameras, rms, created=_now())
     document["validation"] = {"stereo": report}
     _write_json(output, document)
     if yaml is not None:
@@ -196,7 +202,7 @@ def register_still_camera(*, still: str, left: str, right: str, stereo: Path, bo
         report["world_frame"] = stereo_validation["world_frame"]
     rms = {**(previous.get("rms") or {}), "still": registration.rms}
     out_cameras = {**cameras, "still": registration.camera}
-    document = calibration_document(out_cameras, rms)
+    document = calibration_document(out_cameras, rms, created=_now())
     document["validation"] = {**({"stereo": stereo_validation} if stereo_validation else {}),
                               "still": report}
     _write_json(output, document)

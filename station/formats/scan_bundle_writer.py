@@ -29,15 +29,16 @@ def scan_document(scan_id: str, title: str, **extra: Any) -> dict[str, Any]:
 def write_scan_bundle(outdir: Path, scan: dict[str, Any], cameras: dict[str, Camera],
                       still: bytes, still_suffix: str, points: np.ndarray,
                       colours: np.ndarray | None = None,
-                      colour: dict[str, Any] | None = None) -> Path:
-    """Write the bundle directory ``outdir`` (which must not exist) and return it; ``colour``:
-    the calibration's colour corrections, kept with the cameras."""
+                      calibration: dict[str, Any] | None = None) -> Path:
+    """Write the bundle directory ``outdir`` (which must not exist) and return it;
+    ``calibration``: what the calibration's file says beside its cameras (its date, colour
+    corrections: calibration.calibration_file.calibration_provenance), kept with them."""
     if still_suffix not in (".png", ".jpg", ".tif"):
         raise ValueError(f"still image must be .png, .jpg or .tif, not {still_suffix}")
     with StagedFolder(Path(outdir)) as staging:
         (staging / "scan.json").write_text(json.dumps(scan, indent=2) + "\n")
         (staging / "calibration.json").write_text(
-            json.dumps(calibration_document(cameras, colour=colour), indent=2) + "\n")
+            json.dumps(calibration_document(cameras, **(calibration or {})), indent=2) + "\n")
         (staging / f"still{still_suffix}").write_bytes(still)
         write_ply_points(staging / "cloud.ply", points, colours)
     return Path(outdir)

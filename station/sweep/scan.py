@@ -23,7 +23,7 @@ import numpy as np
 import zmq
 from pydantic import ValidationError
 
-from calibration.calibration_file import calibration_colour, load_calibration
+from calibration.calibration_file import calibration_provenance, load_calibration
 from processing.camera import Camera
 from processing.errors import InputError
 from processing.json_input import read_json_file
@@ -179,7 +179,7 @@ def scan_to_bundle(config: StationConfig, home: StationHome, publisher: StatusPu
                             if result.still_captured else {}),
                          **described(config.archive, scan_fields))
     bundle = write_scan_bundle(output, scan, cameras, result.still, suffix, points, colours,
-                               colour=calibration_colour(config.calibration)
+                               calibration=calibration_provenance(config.calibration)
                                if config.calibration else None)
     extra = {"recording": str(recording)} if recording else {}
     return {"bundle": str(bundle), "points": len(points), **extra, **result.stats.as_dict()}
