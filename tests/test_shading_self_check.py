@@ -5,10 +5,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_shading_scenes import directional, fold, make_scene, texture
+from test_shading_scenes import directional, fold, make_scene, paper, stripes, texture
 
 from processing.shading import ShadingOptions, correct_shading, self_check
-from processing.shading.self_check import check_correction, clipped_share, gain_range
+from processing.shading.self_check import (
+    check_correction,
+    check_crease_content,
+    clipped_share,
+    gain_range,
+)
 
 
 def page(value: float, shape=(40, 50)) -> np.ndarray:
@@ -55,6 +60,38 @@ def test_refused_corrections_fall_back_to_the_edges_then_to_none(monkeypatch) ->
     assert [reason.split(":")[0] for reason in result.review] == [
         "the lighting model was not applied", "the edge correction was not applied"]
     assert not result.illumination_edges.any() and result.shading is None
+
+
+def halftone(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Paper printed with a 0.6 mm checker of dark dots all over (a halftone), fold included."""
+    albedo = paper(x, y)
+    albedo[(np.floor(x / 0.6) + np.floor(y / 0.6)) % 2 == 0] = (0.1, 0.1, 0.12)
+    return albedo
+
+
+def test_the_share_of_crease_pixels_that_content_crosses_is_counted() -> None:
+    at_creases = np.zeros((10, 10), bool)
+    at_creases[:, 5] = True
+    crossing = np.zeros((10, 10), bool)
+    crossing[:5, 5] = True
+    assert check_crease_content(at_creases, crossing) is None  # half: the creases' own win
+    crossing[5, 5] = True
+    why = check_crease_content(at_creases, crossing)
+    assert why is not None and why.startswith("60 % of the edge pixels at its creases")
+    assert check_crease_content(np.zeros((4, 4), bool), np.zeros((4, 4), bool)) is None
+
+
+def test_the_edges_alone_are_not_trusted_where_a_fold_runs_through_a_halftone() -> None:
+    """The paper's method alone: a fold through a halftone is left as it is and says why; a
+    fold on paper that one printed line crosses is corrected."""
+    dense = make_scene(fold, halftone, directional)
+    result = correct_shading(dense.image, dense.depth, ShadingOptions(smooth=False))
+    assert result.applied == "none"
+    np.testing.assert_array_equal(result.image, dense.image)
+    assert len(result.review) == 1 and "content crossing them" in result.review[0]
+    plain = make_scene(fold, stripes, directional)
+    corrected = correct_shading(plain.image, plain.depth, ShadingOptions(smooth=False))
+    assert corrected.applied == "edges" and corrected.review == []
 
 
 @pytest.mark.parametrize("scene", ["cover-oblique-fold", "cover-curl-pointlight",

@@ -55,7 +55,7 @@ from processing.shading.illumination_edges import (
 from processing.shading.lighting_model import LUMINANCE_FLOOR, smooth_shading
 from processing.shading.normals import surface_geometry
 from processing.shading.poisson import forward_gradient, reintegrate
-from processing.shading.self_check import check_correction
+from processing.shading.self_check import check_correction, check_crease_content
 
 MIN_SURFACE_PIXELS = 64
 # Half the span (image pixels) over which a step across a crease is measured: wider than the
@@ -227,12 +227,14 @@ def correct_shading(
                                  notes, review)
         review.append(f"the lighting model was not applied: {why}")
     if options.edges:
-        corrected = _corrected(image, yuv, log_y, mask, np.zeros((h, w), np.float32),
-                               candidates & ~bleed, bleed, crease_orientation, 0.0, options)
-        why = check_correction(image, corrected.image, corrected.gain, mask)
+        why = check_crease_content(candidates, bleed)
         if why is None:
-            return ShadingResult(corrected.image, corrected.illumination, corrected.bleed, None,
-                                 "edges", notes, review)
+            corrected = _corrected(image, yuv, log_y, mask, np.zeros((h, w), np.float32),
+                                   candidates & ~bleed, bleed, crease_orientation, 0.0, options)
+            why = check_correction(image, corrected.image, corrected.gain, mask)
+            if why is None:
+                return ShadingResult(corrected.image, corrected.illumination, corrected.bleed,
+                                     None, "edges", notes, review)
         review.append(f"the edge correction was not applied: {why}")
     return _unchanged(image, notes, review)
 

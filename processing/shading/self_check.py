@@ -11,7 +11,14 @@ worse in ways an archive cannot accept (beyond the paper, whose Sec. 5 trusts it
   station's lamps stays well inside that (about 1:3 in the simulated scenes); a lighting model
   that has taken large dark content for shadow does not.
 
-``check_correction`` returns why the correction fails, or None when it passes.
+- **Content at the creases** (the edges-only correction, before it is made): where most of the
+  edge pixels the paper's method would zero at creases are content crossing them (its Sec. 5.3
+  bleed pixels: gradient directions that are not the crease's), the creases run through
+  content more than through paper; zeroing their across-crease gradients would wipe content
+  (a halftone along a fold), and without a lighting model nothing tells which part is shading.
+
+``check_correction`` and ``check_crease_content`` return why the correction fails, or None when
+it passes.
 """
 
 from __future__ import annotations
@@ -22,6 +29,7 @@ CLIP_LEVEL = 0.004  # a channel this close to 0 or 1 is clipped
 MAX_CLIP_RISE = 0.002  # share of the page's pixels newly clipped at either end, at most
 MAX_GAIN_RANGE = 6.0  # p99 / p1 of the luminance gain over the page, at most
 GAIN_PERCENTILES = (1.0, 99.0)
+MAX_CROSSING_SHARE = 0.5  # of the edge pixels at creases that content crosses, at most
 
 
 def clipped_share(image: np.ndarray, mask: np.ndarray, white: bool) -> float:
@@ -55,4 +63,17 @@ def check_correction(before: np.ndarray, after: np.ndarray, gain: np.ndarray,
     if spread > MAX_GAIN_RANGE:
         return (f"it would change the brightness by up to 1:{spread:.1f} across the page "
                 f"(more than 1:{MAX_GAIN_RANGE:g}: content taken for shadow)")
+    return None
+
+
+def check_crease_content(at_creases: np.ndarray, crossing: np.ndarray) -> str | None:
+    """Why zeroing the edge pixels ``at_creases`` (H,W) bool, of which ``crossing`` are content
+    crossing the creases (bleed pixels), cannot be trusted without a lighting model; None when
+    most of them are the creases' own."""
+    total = int(at_creases.sum())
+    share = float((crossing & at_creases).sum()) / total if total else 0.0
+    if share > MAX_CROSSING_SHARE:
+        return (f"{100 * share:.0f} % of the edge pixels at its creases are content crossing "
+                f"them (at most {100 * MAX_CROSSING_SHARE:.0f} %): the edges alone cannot tell "
+                "the content there from shading")
     return None
