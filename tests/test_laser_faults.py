@@ -99,9 +99,9 @@ def test_a_killed_supervisor_takes_its_children_with_it_and_the_next_up_resumes(
     def gone(pid: int) -> bool:
         try:
             os.kill(pid, 0)
-        except ProcessLookupError:
+            return Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z"
+        except (ProcessLookupError, FileNotFoundError):  # reaped, even between the two
             return True
-        return Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z"
     wait_until(lambda: all(gone(pid) for pid in children), 30, "the children's end")
     module_stations.up(home, config)  # the lock is free again; nothing is left running
     wait_until(lambda: scan_row(home, scan_id).state == "failed", 60, "the scan's failure")
