@@ -146,12 +146,6 @@ def calibration_document(
     return document
 
 
-def calibration_colour(path: Path) -> dict[str, object] | None:
-    """calibration.json's ``colour`` entries (station calibrate colour), None without any."""
-    colour = read_json_file(Path(path)).get("colour")
-    return colour if isinstance(colour, dict) and colour else None
-
-
 def calibration_provenance(path: Path) -> dict[str, object]:
     """What a scan keeps of the calibration it was made with, beside its cameras: when it was
     made (``created``) and the colour corrections (``colour``), those the file has."""

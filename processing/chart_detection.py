@@ -26,6 +26,7 @@ from processing.colour_chart import (
 )
 from processing.errors import InputError
 
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 / sRGB weights
 MIN_CARD_SHARE = 0.02  # of the image, at least
 DARKER_THAN_TABLE = 0.02  # the card's black under the table's level (around the image's edge)
 SAMPLED_SHARE = 0.5  # of each patch's side, around its centre
@@ -34,10 +35,9 @@ MIN_ORDER_CORRELATION = 0.9  # of measured with reference luminance, in the righ
 
 @dataclass(frozen=True)
 class ChartMeasurement:
-    """The patches as the camera saw them and where."""
+    """The patches as the camera saw them."""
 
     patches: np.ndarray  # (24, 3) sRGB-encoded medians in [0, 1], reading order
-    centres_px: np.ndarray  # (24, 2) image positions of the patch centres
     spread: np.ndarray  # (24,) interquartile range of each patch's luminance (noise, shading)
 
 
@@ -71,17 +71,16 @@ def _card_corners(image: np.ndarray, source: str) -> np.ndarray:
     return np.roll(corners, -start, axis=0)
 
 
-def _sample(image: np.ndarray, homography: np.ndarray, px_per_mm: float
-            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _sample(image: np.ndarray, homography: np.ndarray, px_per_mm: float) -> ChartMeasurement:
     centres = cv2.perspectiveTransform(patch_centres_mm()[None], homography)[0]
     half = max(1, int(SAMPLED_SHARE * PATCH_MM * px_per_mm / 2))
     patches, spread = [], []
     for x, y in np.rint(centres).astype(int):
         block = image[max(0, y - half):y + half + 1, max(0, x - half):x + half + 1].reshape(-1, 3)
         patches.append(np.median(block, axis=0))
-        luminance = block @ np.array([0.2126, 0.7152, 0.0722])
+        luminance = block @ LUMINANCE
         spread.append(np.subtract(*np.percentile(luminance, [75, 25])))
-    return np.array(patches), centres, np.array(spread)
+    return ChartMeasurement(np.array(patches), np.array(spread))
 
 
 def measure_chart(image: np.ndarray, source: str) -> ChartMeasurement:
@@ -94,15 +93,15 @@ def measure_chart(image: np.ndarray, source: str) -> ChartMeasurement:
     width, height = CARD_MM
     card = np.array([[0, 0], [width, 0], [width, height], [0, height]], np.float64)
     px_per_mm = float(np.linalg.norm(corners[1] - corners[0]) / width)
-    reference = srgb_encode(reference_linear_srgb()) @ np.array([0.2126, 0.7152, 0.0722])
+    reference = srgb_encode(reference_linear_srgb()) @ LUMINANCE
     best = None
     for turn in (0, 2):  # the card either way round along its long side
         homography = cv2.getPerspectiveTransform(card.astype(np.float32),
                                                  np.roll(corners, -turn, 0).astype(np.float32))
-        patches, centres, spread = _sample(image, homography, px_per_mm)
-        fit = float(np.corrcoef(patches @ np.array([0.2126, 0.7152, 0.0722]), reference)[0, 1])
+        measured = _sample(image, homography, px_per_mm)
+        fit = float(np.corrcoef(measured.patches @ LUMINANCE, reference)[0, 1])
         if best is None or fit > best[0]:
-            best = (fit, ChartMeasurement(patches, centres, spread))
+            best = (fit, measured)
     if best[0] < MIN_ORDER_CORRELATION:
         raise InputError(source, f"no colour chart found: the patches do not follow the "
                                  f"chart's (luminance correlation {best[0]:.2f})")

@@ -47,15 +47,13 @@ def exif_entries(captured: str, serial: str, processed: datetime,
     DateTime, ``colour_space`` SRGB or UNCALIBRATED (Exif's required FlashpixVersion and
     ColorSpace)."""
     entries: list[Entry] = [(EXIF_VERSION_TAG, UNDEFINED, EXIF_VERSION)]
-    if captured:
-        moment = datetime.fromisoformat(captured)
+    moment = datetime.fromisoformat(captured) if captured else None
+    if moment is not None:
         entries.append((DATE_TIME_ORIGINAL, ASCII, moment.strftime("%Y:%m:%d %H:%M:%S").encode()))
-    offset = _offset(processed)
-    if offset:
-        entries.append((OFFSET_TIME, ASCII, offset.encode()))
-    if captured and _offset(datetime.fromisoformat(captured)):
-        entries.append((OFFSET_TIME_ORIGINAL, ASCII,
-                        _offset(datetime.fromisoformat(captured)).encode()))
+    for tag, zoned in ((OFFSET_TIME, processed), (OFFSET_TIME_ORIGINAL, moment)):
+        offset = _offset(zoned) if zoned is not None else None
+        if offset:
+            entries.append((tag, ASCII, offset.encode()))
     entries += [(FLASHPIX_VERSION_TAG, UNDEFINED, FLASHPIX_VERSION),
                 (COLOR_SPACE, SHORT, colour_space)]
     if serial:

@@ -96,7 +96,7 @@ def test_dark_pairs_count_with_their_noise_and_chromatic_changes_are_left_out() 
     paper, paper_lit = np.array([0.8, 0.78, 0.7]), np.array([0.72, 0.702, 0.63])
     yellow, grey = np.array([0.9, 0.8, 0.3]), np.array([0.6, 0.6, 0.6])
     flat_log = np.log(np.array([navy, navy_step, paper, paper_lit, yellow, grey]))
-    change, noise_var, achromatic = _pair_changes(flat_log, np.array([0, 2, 4]),
+    change, noise_var, achromatic = _pair_changes(flat_log, np.exp(flat_log), np.array([0, 2, 4]),
                                                   np.array([1, 3, 5]))
     assert achromatic.tolist() == [True, True, False]
     assert abs(change[1] - np.log(0.9)) < 1e-9  # a pure 10 % darkening on paper

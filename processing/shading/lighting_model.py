@@ -87,14 +87,13 @@ def _segment_pairs(
     return a, a + span * w
 
 
-def _pair_changes(flat_log: np.ndarray, a_idx: np.ndarray,
+def _pair_changes(flat_log: np.ndarray, flat_intensity: np.ndarray, a_idx: np.ndarray,
                   b_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Log-luminance change of each pair (the channels' changes averaged with inverse-noise
     weights), its noise variance, and whether its channels agree within MAX_CHROMA_CHANGE plus
     twice their noise (shading changes all channels alike; a pair whose channels differ by more
     crosses a chromatic reflectance change)."""
-    intensity_a, intensity_b = np.exp(flat_log[a_idx]), np.exp(flat_log[b_idx])
-    channel_var = INTENSITY_NOISE**2 * (intensity_a**-2 + intensity_b**-2)
+    channel_var = INTENSITY_NOISE**2 * (flat_intensity[a_idx] ** -2 + flat_intensity[b_idx] ** -2)
     weight = 1.0 / channel_var
     change = flat_log[b_idx] - flat_log[a_idx]
     mean = (weight * change).sum(axis=1) / weight.sum(axis=1)
@@ -146,6 +145,7 @@ def fit_log_shading(
     basis = lighting_basis(geometry)
     flat_basis = basis.reshape(len(basis), -1)
     flat_log = log_rgb.reshape(-1, 3)
+    flat_intensity = np.exp(flat_log)
     rng = np.random.default_rng(seed)
     rows_a, rows_b, noise, groups = [], [], [], []
     for g, span_mm in enumerate(SPANS_MM):
@@ -159,7 +159,7 @@ def fit_log_shading(
         if not pa:
             continue
         a_idx, b_idx = np.concatenate(pa), np.concatenate(pb)
-        change, noise_var, achromatic = _pair_changes(flat_log, a_idx, b_idx)
+        change, noise_var, achromatic = _pair_changes(flat_log, flat_intensity, a_idx, b_idx)
         a_idx, b_idx = a_idx[achromatic], b_idx[achromatic]
         change, noise_var = change[achromatic], noise_var[achromatic]
         if len(a_idx) > PAIRS_PER_SPAN:

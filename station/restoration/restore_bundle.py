@@ -16,7 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from calibration.calibration_file import calibration_colour
+from calibration.calibration_file import calibration_provenance
 from processing.colour_chart import srgb_encode
 from processing.colour_correction import METHOD, correct_image, corrected_linear
 from processing.errors import InputError
@@ -53,13 +53,15 @@ def still_as_float(bundle: ScanBundle) -> np.ndarray:
 def still_colour(bundle: ScanBundle) -> dict[str, object] | None:
     """The still camera's colour correction in the bundle's calibration.json (``colour.still``,
     station calibrate colour), None without one; a malformed one is an InputError."""
-    colour = calibration_colour(bundle.path / "calibration.json")
-    entry = colour.get("still") if colour else None
+    colour = calibration_provenance(bundle.path / "calibration.json").get("colour")
+    entry = colour.get("still") if isinstance(colour, dict) else None
     if entry is None:
         return None
-    matrix = np.asarray(entry.get("matrix") if isinstance(entry, dict) else None, dtype=object)
-    if matrix.shape != (3, 6) or not all(isinstance(v, int | float) for v in matrix.ravel()) \
-            or not np.isfinite(matrix.astype(np.float64)).all():
+    try:
+        matrix = np.asarray(entry["matrix"], dtype=np.float64)
+    except (KeyError, TypeError, ValueError):
+        matrix = np.zeros(0)
+    if matrix.shape != (3, 6) or not np.isfinite(matrix).all():
         raise InputError(bundle.path / "calibration.json",
                          "colour.still.matrix must be 3 rows of 6 finite numbers")
     return entry

@@ -179,6 +179,9 @@ class RemoteConfig(_Section):
         return self
 
 
+OWNER_FIELDS = ("institution", "address", "contact_name", "contact_email")
+
+
 class ArchiveConfig(_Section):
     """Who the scans belong to, written into every scan (scan.json ``archive``), its bag
     (bag-info.txt) and its master (XMP): any script."""
@@ -191,10 +194,9 @@ class ArchiveConfig(_Section):
     compression: Literal["none", "lzw", "deflate"] = "none"  # of the delivered masters
     colour_space: Literal["sRGB", "Adobe RGB (1998)", "eciRGB v2"] = "sRGB"  # of the masters
 
-    def fields(self) -> dict[str, str]:
-        """The fields that are set, for scan.json's ``archive``."""
-        return {key: value for key, value in self.model_dump().items()
-                if value and key not in ("compression", "colour_space")}
+    def owner(self) -> dict[str, str]:
+        """Who the scans belong to, the fields that are set: scan.json's ``archive``."""
+        return {key: getattr(self, key) for key in OWNER_FIELDS if getattr(self, key)}
 
 
 class StationConfig(_Section):

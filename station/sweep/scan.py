@@ -192,7 +192,7 @@ def described(archive: ArchiveConfig, scan_fields: dict[str, Any]) -> dict[str, 
     fields = {key: value for key, value in scan_fields.items() if value not in (None, "")}
     if "rights" not in fields and archive.rights:
         fields["rights"] = archive.rights
-    owner = {key: value for key, value in archive.fields().items() if key != "rights"}
+    owner = archive.owner()
     return fields | ({"archive": owner} if owner else {})
 
 
