@@ -9,7 +9,9 @@ do not read as seams; pixels on the truth's own edges are left out, since a sub-
 of the output would make them differ from the truth there whatever the shading.
 
 Coordinates are the restored image's pixels; a fold is a straight line across which the
-coordinate ``s = x cos(phi) + y sin(phi)`` (pixels) is constant.
+coordinate ``s = x cos(phi) + y sin(phi)`` (pixels) is constant. Each pixel is compared with its
+own neighbours across the fold, so shading that changes along the fold, where content edges
+leave different rows measurable at different distances from it, is not taken for a seam.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 DARKEST_TRUTH = 0.15  # truth albedo below this carries too little signal for a ratio
 EDGE_GRADIENT = 0.02  # truth albedo change per pixel above which a pixel is on content's edge
@@ -77,40 +80,61 @@ class FoldSeam:
     percent: float
 
 
+def steps_across(shading: np.ndarray, usable: np.ndarray, direction_deg: float,
+                 neighbours: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each pixel's shading minus the mean of its ``neighbours`` either side across a fold
+    running at ``direction_deg`` (one pixel apart along ``(cos phi, sin phi)``, bilinear), and
+    where that step is measured: the pixel and every neighbour usable. Comparing a pixel with
+    its own neighbours keeps shading that changes along the fold out of the measure."""
+    phi = np.radians(direction_deg)
+    rows, cols = np.indices(shading.shape, dtype=np.float64)
+    weight = usable.astype(np.float64)
+    total = np.zeros(shading.shape)
+    measured = usable.copy()
+    for j in [*range(-neighbours, 0), *range(1, neighbours + 1)]:
+        at = [rows + j * np.sin(phi), cols + j * np.cos(phi)]
+        total += ndimage.map_coordinates(shading, at, order=1, mode="nearest")
+        measured &= ndimage.map_coordinates(weight, at, order=1, mode="constant") > 0.999
+    return shading - total / (2 * neighbours), measured
+
+
 def fold_seam(shading: np.ndarray, usable: np.ndarray, fold_offsets_px: list[float],
               direction_deg: float, reach_px: float, neighbours: int = 2) -> FoldSeam:
-    """The largest step of the shading profile across the folds, in robust standard
-    deviations (1.4826 MADs) of the same steps away from them.
+    """The largest step of the shading across the folds, in robust standard deviations
+    (1.4826 MADs) of the same steps away from them.
 
-    The profile is the mean shading over the usable pixels in bins one pixel wide along
-    ``s``; the folds lie at ``fold_offsets_px`` of ``s`` and run at ``direction_deg``. A
-    bin's step is its difference from the mean of its ``neighbours`` either side; bins within
-    ``reach_px`` of a fold are "at" it. Within the noise: <= 3; NaN where nothing near a fold
-    can be measured (it runs along the content's edges)."""
+    Each pixel's step is its difference from the mean of its ``neighbours`` either side across
+    the folds (:func:`steps_across`); the profile is the mean step in bins one pixel wide along
+    ``s``; the folds lie at ``fold_offsets_px`` of ``s`` and run at ``direction_deg``. Bins
+    within ``reach_px`` of a fold are "at" it. A bin's noise falls with the square root of its
+    pixel count (content edges leave fewer pixels in some), so the steps are compared scaled by
+    it. Within the noise: <= 3; NaN where nothing near a
+    fold can be measured (it runs along the content's edges)."""
     phi = np.radians(direction_deg)
-    ys, xs = np.nonzero(usable)
+    step_map, measured_map = steps_across(shading, usable, direction_deg, neighbours)
+    ys, xs = np.nonzero(measured_map)
+    if len(ys) == 0:
+        return FoldSeam(float("nan"), float("nan"))
     s = xs * np.cos(phi) + ys * np.sin(phi)
     lowest = float(np.floor(s.min()))
     bins = (s - lowest).astype(np.int64)
     count = np.bincount(bins)
-    total = np.bincount(bins, weights=shading[ys, xs])
     measured = count >= MIN_BIN_PIXELS
-    profile = np.divide(total, count, out=np.zeros(len(count)), where=measured)
-    k = neighbours
-    steps = np.full(len(profile), np.nan)
-    for i in range(k, len(profile) - k):
-        around = np.r_[i - k:i, i + 1:i + k + 1]
-        if measured[i] and measured[around].all():
-            steps[i] = profile[i] - profile[around].mean()
-    centre = np.arange(len(profile)) + lowest + 0.5
-    at_fold = np.zeros(len(profile), bool)
+    steps = np.full(len(count), np.nan)
+    np.divide(np.bincount(bins, weights=step_map[ys, xs]), count, out=steps, where=measured)
+    level = np.divide(np.bincount(bins, weights=shading[ys, xs]), count,
+                      out=np.ones(len(count)), where=measured)
+    centre = np.arange(len(count)) + lowest + 0.5
+    at_fold = np.zeros(len(count), bool)
     for offset in fold_offsets_px:
         at_fold |= np.abs(centre - offset) <= reach_px
     away = ~at_fold & np.isfinite(steps)
     near = at_fold & np.isfinite(steps)
     if not near.any() or away.sum() < 10:  # a fold along the content's edges, or too little
         return FoldSeam(float("nan"), float("nan"))
-    sigma = 1.4826 * float(np.median(np.abs(steps[away] - np.median(steps[away]))))
-    worst = int(np.flatnonzero(near)[np.argmax(np.abs(steps[near]))])
-    return FoldSeam(float(abs(steps[worst]) / max(sigma, 1e-9)),
-                    float(100.0 * abs(steps[worst]) / max(profile[worst] - steps[worst], 1e-9)))
+    # a bin's mean step is noisier the fewer pixels it has: each is scaled by sqrt(count)
+    scaled = steps * np.sqrt(count)
+    sigma = 1.4826 * float(np.median(np.abs(scaled[away] - np.median(scaled[away]))))
+    worst = int(np.flatnonzero(near)[np.argmax(np.abs(scaled[near]))])
+    return FoldSeam(float(abs(scaled[worst]) / max(sigma, 1e-9)),
+                    float(100.0 * abs(steps[worst]) / max(level[worst], 1e-9)))

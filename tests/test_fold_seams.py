@@ -46,6 +46,23 @@ def test_content_alone_is_no_seam_and_a_bright_line_along_the_fold_is(direction_
             assert value.percent == pytest.approx(4.0 if direction_deg == 0 else 2.0, rel=0.5)
 
 
+def test_shading_varying_along_a_fold_is_no_seam_where_content_edges_hide_part_of_it():
+    """Next to the fold a content edge runs along it over most of the page's height, so only
+    the rows above and below it can be measured right at the fold; the shading changes down
+    the page. Comparing each pixel with its own row's neighbours sees no seam there, where
+    means over different rows would."""
+    rows, cols = np.indices(SIZE)
+    fold = 200.0
+    grey = np.where((cols >= fold + 2) & (rows >= 40) & (rows < 260), 0.3, 0.85)
+    truth = np.repeat(grey[..., None], 3, axis=2)
+    shading = 0.8 + 0.15 * (rows / SIZE[0]) ** 2
+    output = truth * shading[..., None]
+    output += np.random.default_rng(5).normal(0, 0.004, output.shape)
+    measured, usable = shading_against_truth(output, truth, np.ones(SIZE, bool))
+    assert not usable[100, int(fold) - 1:int(fold) + 5].any()  # the content edge is left out
+    assert fold_seam(measured, usable, [fold], 0.0, reach_px=3.0).sigmas < 4.5
+
+
 def test_the_truth_is_placed_on_the_output_to_a_tenth_of_a_pixel():
     truth = checkerboard(square=20)[:200, :300].astype(np.float32)
     at = (41.3, 27.6)

@@ -18,7 +18,11 @@ I = L R (Eq. 4) is additive:
    then, not shading), so evenly lit pages are left alone. With the model, an illumination pixel
    is kept only where the image's step across the crease matches the modelled one (within
    ``step_tolerance``, at least ``min_step``), which rejects content edges that merely run close
-   to a crease.
+   to a crease. The kept edges are then continued along their crease through the gaps Canny
+   leaves where the content is dark or the fold meets the page's edge
+   (:mod:`processing.shading.edge_continuation`), wherever the image's step there still matches
+   the model's, so a fold's step is removed along its whole length; the model's step is also
+   put onto any RGB edge on that continuation (a content edge running along the fold).
 4. Poisson reintegration (Sec. 5.2, Eq. 5 and 6) of the gradient of the (model-corrected) log
    luminance, zeroed at the illumination pixels (widened by ``zero_radius_px``), with Dirichlet
    boundary = the (model-corrected) input. With the model, the solution is also held to the
@@ -43,6 +47,7 @@ from processing.errors import InputError
 from processing.shading.bleed import bleed_pixels
 from processing.shading.color import rgb_to_yuv, yuv_to_rgb
 from processing.shading.creases import crease_distance, detect_creases
+from processing.shading.edge_continuation import continued_edges
 from processing.shading.illumination_edges import (
     SOBEL_STEP_RESPONSE,
     dilate,
@@ -64,6 +69,13 @@ STEP_HALF_SPAN_PX = 2.0
 # Page sampling (mm) at which content edges are also looked for, to keep the lighting model's
 # pairs off soft content edges whatever the still camera's resolution.
 CONTENT_EDGE_PITCH_MM = 0.25
+# A found illumination edge is continued along its crease through gaps up to this long (mm),
+# within a cone this wide (degrees: the crease direction's uncertainty).
+MAX_EDGE_GAP_MM = 25.0
+EDGE_DIRECTION_TOLERANCE_DEG = 2.0
+# Continued edges keep this far (image pixels) inside the page: at its outline the page's own
+# edge against the table crosses the fold, and zeroing there lets the table bleed into the page.
+PAGE_EDGE_MARGIN_PX = 1
 
 
 @dataclass(frozen=True)
@@ -193,31 +205,41 @@ def correct_shading(
         coarse = edges_at_pitch(image, pitch_mm, CONTENT_EDGE_PITCH_MM, options.canny_low,
                                 options.canny_high)
         away = dist_px > (options.coincidence_mm + 2.0 * CONTENT_EDGE_PITCH_MM) / pitch_mm
-        log_shading, explained = smooth_shading(
+        fitted, explained = smooth_shading(
             image,
             (edges & ~(candidates & ~bleed)) | (coarse & away & mask),
             geometry,
             dist_working,
             options.coincidence_mm,
-            near & ~bleed,
-            crease_orientation,
             options.min_explained,
         )
-        if log_shading is None:  # an evenly lit page (or one whose content hides its
+        if fitted is None:  # an evenly lit page (or one whose content hides its
             # shading): the edges alone would take content edges near creases for shading
             notes.append(f"lighting model not used: it explains {100 * explained:.0f} % of the "
                          f"luminance changes (at least {100 * options.min_explained:.0f} % "
                          "needed: reflectance, not shading)")
             return _unchanged(image, notes)
+        log_shading = fitted.on_image(near & ~bleed, crease_orientation)
         log_shading[~mask] = 0.0
         matching = matching_modelled_step(
             near, log_y, log_shading, crease_orientation, STEP_HALF_SPAN_PX,
             options.step_tolerance, options.min_step)
-        modelled = dilate(matching, options.zero_radius_px) & mask
+        continued, gaps, gap_bleed, orientation = _edge_gaps(
+            image, log_y, matching, _inside(mask, PAGE_EDGE_MARGIN_PX) & ~candidates, log_shading,
+            crease_orientation,
+            fitted.reach_px, pitch_mm, options)
+        line, line_bleed = matching | gaps, bleed | gap_bleed
+        # the model's step goes onto the found edges, their continuation and any RGB edge on
+        # that continuation (a content edge along the fold: its step is the fold's and the
+        # content's, so it never matches the model, but it is where the fold runs)
+        log_shading = fitted.on_image((near | gaps | (edges & continued)) & ~line_bleed,
+                                      orientation)
+        log_shading[~mask] = 0.0
+        modelled = dilate(line, options.zero_radius_px) & mask
         corrected = _corrected(image, yuv, log_y, mask, log_shading,
-                               modelled & ~bleed if options.edges else nothing,
-                               bleed & modelled if options.edges else nothing,
-                               crease_orientation, (pitch_mm / options.screening_mm) ** 2,
+                               modelled & ~line_bleed if options.edges else nothing,
+                               line_bleed & modelled if options.edges else nothing,
+                               orientation, (pitch_mm / options.screening_mm) ** 2,
                                options)
         why = check_correction(image, corrected.image, corrected.gain, mask)
         if why is None:
@@ -237,6 +259,35 @@ def correct_shading(
                                      None, "edges", notes, review)
         review.append(f"the edge correction was not applied: {why}")
     return _unchanged(image, notes, review)
+
+
+def _edge_gaps(image: np.ndarray, log_y: np.ndarray, matching: np.ndarray,
+               region: np.ndarray, log_shading: np.ndarray, crease_orientation: np.ndarray,
+               reach_px: float, pitch_mm: float, options: ShadingOptions
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The illumination edges confirmed by the model (``matching``) continued through their
+    gaps within ``region`` (:mod:`processing.shading.edge_continuation`): the whole
+    continuation (where the fold runs on), the part of it where the image's step across
+    ``reach_px`` matches the model's (:func:`matching_modelled_step`); the bleed pixels
+    (Sec. 5.3) around that part; and the crease orientation with the continued pixels'
+    own."""
+    continued, orientation = continued_edges(matching, region, crease_orientation,
+                                             MAX_EDGE_GAP_MM / pitch_mm,
+                                             EDGE_DIRECTION_TOLERANCE_DEG)
+    gaps = matching_modelled_step(continued, log_y, log_shading, orientation, reach_px,
+                                  options.step_tolerance, options.min_step)
+    gap_bleed = np.zeros_like(gaps)
+    if options.bleed:
+        gap_bleed = bleed_pixels(image, dilate(gaps, options.zero_radius_px) & region,
+                                 orientation, options.bleed_angle_deg,
+                                 options.canny_low * SOBEL_STEP_RESPONSE)
+    return continued, gaps, gap_bleed, orientation
+
+
+def _inside(mask: np.ndarray, margin_px: int) -> np.ndarray:
+    """The pixels of ``mask`` at least ``margin_px`` (chessboard distance) inside it."""
+    kernel = np.ones((2 * margin_px + 1, 2 * margin_px + 1), np.uint8)
+    return cv2.erode(mask.astype(np.uint8), kernel, borderValue=0).astype(bool)
 
 
 def _unchanged(image: np.ndarray, notes: list[str] | None = None,

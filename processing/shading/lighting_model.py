@@ -23,6 +23,7 @@ crease band; within that band each normal is replaced by the one on its side of 
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -194,24 +195,38 @@ def _fill_invalid_nearest(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return values[rows, cols]
 
 
+@dataclass(frozen=True)
+class FittedShading:
+    """The lighting model's log shading on the working grid (every pixel filled, 0 at the
+    brightest-lit paper) and the share of the image's changes it explains."""
+
+    working: np.ndarray  # (h, w) float32 log shading
+    explained: float
+    reach_px: float  # image pixels either side of an illumination edge its step is moved over
+
+    def on_image(self, edge_pixels: np.ndarray, crease_orientation: np.ndarray) -> np.ndarray:
+        """The log shading (H,W) on the image grid of ``edge_pixels``, its steps moved onto
+        them (:func:`processing.shading.step_alignment.align_steps_to_edges`)."""
+        full = align_steps_to_edges(self.working, edge_pixels, crease_orientation,
+                                    self.reach_px)
+        return full.astype(np.float32)
+
+
 def smooth_shading(
     image: np.ndarray,
     content_edges: np.ndarray,
     geometry: SurfaceGeometry,
     crease_distance: np.ndarray,
     crease_exclusion_mm: float,
-    illumination_pixels: np.ndarray,
-    crease_orientation: np.ndarray,
     min_explained: float,
-) -> tuple[np.ndarray | None, float]:
-    """The lighting model's log shading (H,W) fitted to ``image`` (H,W,3) on the working grid of
-    ``geometry`` and the share of the changes it explains; None for the shading when that share
-    is below ``min_explained`` (reflectance, not shading).
+) -> tuple[FittedShading | None, float]:
+    """The lighting model fitted to ``image`` (H,W,3) on the working grid of ``geometry`` and
+    the share of the changes it explains; None for the model when that share is below
+    ``min_explained`` (reflectance, not shading).
 
     ``content_edges`` (H,W): reflectance edges no pair may span; ``crease_distance``: working-grid
     distance to the crease ridges, within ``crease_exclusion_mm`` of which no pair may end. The
-    log shading is shifted so that its ``WHITE_PERCENTILE`` is 0 and brought to the image grid
-    with its steps on the ``illumination_pixels`` (across ``crease_orientation``, (H,W) rad)."""
+    log shading is shifted so that its ``WHITE_PERCENTILE`` is 0."""
     w = content_edges.shape[1]
     size = geometry.valid.shape[::-1]
     valid = geometry.valid
@@ -228,7 +243,6 @@ def smooth_shading(
     if not valid.any() or explained < min_explained:
         return None, float(explained)
     log_shading -= np.percentile(log_shading[valid], WHITE_PERCENTILE)
-    log_shading = _fill_invalid_nearest(log_shading, valid)
     reach_px = (crease_exclusion_mm / geometry.pitch_mm + 2.0) * w / size[0]
-    full = align_steps_to_edges(log_shading, illumination_pixels, crease_orientation, reach_px)
-    return full.astype(np.float32), float(explained)
+    return FittedShading(_fill_invalid_nearest(log_shading, valid).astype(np.float32),
+                         float(explained), float(reach_px)), float(explained)
