@@ -44,10 +44,11 @@ turned as its minimum-area rectangle): completeness, the share of the true page'
 whole edge, mean and 95th percentile [<= 0.5 mm]; skew of the page's edges from the output's
 axes [<= 0.2 degree]. On folded scenes, the fold seam (sim.fold_seams): the output's shading,
 its grey level over the flat truth's (rendered at the output's sampling, put on the output's
-page and gain-fitted, so content does not count), averaged along lines parallel to each fold;
-the largest step of that profile within 1 mm of a fold against its neighbours, in robust
-standard deviations of the same steps away from the folds [<= 3, i.e. within the noise], and
-that step as a share of the shading ("fold seam %").
+page and gain-fitted, so content does not count); each pixel's step from its own two
+neighbours either side across the fold, averaged along lines parallel to each fold; the largest
+of those mean steps within 1 mm of a fold, scaled by the square root of its pixel count, in
+robust standard deviations of the same scaled steps away from the folds [<= 3, i.e. within the
+noise], and that step as a share of the shading ("fold seam %").
 The peer is the same bundle restored with `--no-page-outline`: the page ends where the cloud
 ends, as before the outline was taken from the still."""
 SCENES = ("map-folds", "checker-folds", "map-oblique-fold", "checker-spine-curl")
