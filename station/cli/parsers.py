@@ -206,8 +206,16 @@ def add_daemon_parsers(subparsers: argparse._SubParsersAction) -> None:
     for name in ("retry", "cancel"):
         command = subparsers.add_parser(name, help=f"{name} a scan", parents=home)
         command.add_argument("scan_id", help="the scan's id (see `station jobs`)")
-    subparsers.add_parser("console", help="interactive shell with a live status line",
-                          parents=home)
+    console = subparsers.add_parser(
+        "console", help="interactive shell with a live status line; --web: the web console",
+        parents=home)
+    console.add_argument("--web", action="store_true",
+                         help="serve the operator's web page ([console] bind and port, "
+                              "127.0.0.1:8080 by default) until stopped")
+    console.add_argument("--config", type=Path,
+                         help="station configuration (its [console] section and calibration)")
+    console.add_argument("--port", type=int,
+                         help="serve on this port instead of [console] port (0: any free one)")
     reprocess = subparsers.add_parser("reprocess", help="restore delivered bags again",
                                       parents=home)
     reprocess.add_argument("bags", nargs="+", type=Path,

@@ -46,6 +46,11 @@ def run(args: argparse.Namespace) -> int:
                   + (f"  ({job['reason']})" if job["reason"] else ""))
     elif args.command in ("retry", "cancel"):
         print(json.dumps(run_retry_or_cancel(args.command, args.scan_id, home)))
+    elif args.web:
+        from station.console.web.server import serve
+        from station.runtime.config import config_or_default
+
+        serve(home, config_or_default(args.config), port=args.port)
     else:
         from station.cli.main import main
         from station.console.shell import Console

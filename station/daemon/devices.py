@@ -57,7 +57,8 @@ def video_source(config: StationConfig, home: StationHome, name: str) -> FrameSo
 def video_device(config: StationConfig, home: StationHome, name: str,
                  context: zmq.Context) -> VideoDevice:
     return VideoDevice(process_name(name), name, video_source(config, home, name),
-                       home.endpoint(process_name(name), "frames"), context)
+                       home.endpoint(process_name(name), "frames"), context,
+                       preview_endpoint=home.endpoint(process_name(name), "preview"))
 
 
 def still_camera(config: StationConfig) -> StillCamera:

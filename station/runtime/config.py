@@ -7,6 +7,7 @@ relative to the file. Errors name the file and the key, in one line.
 
 from __future__ import annotations
 
+import ipaddress
 import tomllib
 from pathlib import Path
 from typing import Literal, TypeVar
@@ -179,6 +180,62 @@ class RemoteConfig(_Section):
         return self
 
 
+def is_loopback(address: str) -> bool:
+    """Whether ``address`` (an IP address, or ``localhost``) is on the loopback interface."""
+    if address == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(address.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+class ConsoleConfig(_Section):
+    """The operator's web console (`station console --web`). Beyond the loopback interface it
+    must be protected: by a token (``token`` or ``token_file``), or by TLS."""
+
+    bind: str = "127.0.0.1"  # an IP address, or localhost
+    port: int = Field(8080, ge=0, le=65535)
+    token: str | None = Field(None, min_length=16)  # the operators' token
+    token_file: Path | None = None  # a file holding it (readable by the station's user only)
+    tls_cert: Path | None = None  # PEM certificate (chain) and its key: serve HTTPS
+    tls_key: Path | None = None
+    hosts: list[str] = Field(default_factory=list)  # names the console is reached by
+
+    @model_validator(mode="after")
+    def _protected(self) -> ConsoleConfig:
+        if self.bind != "localhost":
+            try:
+                ipaddress.ip_address(self.bind)
+            except ValueError:
+                raise ValueError(f"console.bind: {self.bind!r} is not an IP address (or "
+                                 "localhost)") from None
+        if self.token is not None and self.token_file is not None:
+            raise ValueError("console.token_file: give the token or its file, not both")
+        if (self.tls_cert is None) != (self.tls_key is None):
+            raise ValueError("console.tls_key: tls_cert and tls_key go together")
+        if not is_loopback(self.bind) and self.token is None and self.token_file is None \
+                and self.tls_cert is None:
+            raise ValueError(f"console.bind: {self.bind} is beyond the loopback interface, "
+                             "where anyone on the network could reach the console: set "
+                             "console.token (or token_file), or console.tls_cert and tls_key")
+        return self
+
+    def secret_token(self) -> str | None:
+        """The configured token (read from ``token_file`` when that is given)."""
+        if self.token_file is None:
+            return self.token
+        try:
+            token = self.token_file.read_text(encoding="utf-8").strip()
+        except OSError as exc:
+            raise InputError(self.token_file, f"console.token_file: unreadable: "
+                                              f"{exc.strerror or exc}") from None
+        if len(token) < 16:
+            raise InputError(self.token_file, "console.token_file: the token is shorter than "
+                                              "16 characters")
+        return token
+
+
 OWNER_FIELDS = ("institution", "address", "contact_name", "contact_email")
 
 
@@ -216,6 +273,7 @@ class StationConfig(_Section):
     dispatcher: DispatcherConfig | None = None
     remote: RemoteConfig | None = None
     archive: ArchiveConfig = ArchiveConfig()
+    console: ConsoleConfig = ConsoleConfig()
 
     @model_validator(mode="after")
     def _complete(self) -> StationConfig:

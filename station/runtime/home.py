@@ -15,7 +15,7 @@ from pathlib import Path
 from processing.errors import InputError
 
 IPC_PATH_MAX = 107  # sun_path of a Unix socket, without the terminating NUL
-CHANNELS = ("control", "status", "frames")
+CHANNELS = ("control", "status", "frames", "preview")
 DRIVERS = ("driver-pantilt", "driver-still", "driver-left", "driver-right")  # process names
 SUPERVISOR = "supervisor"  # the process name of `station up` (and of the dispatcher)
 

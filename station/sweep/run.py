@@ -67,6 +67,7 @@ POSITION_POLL_S = 0.2  # at most two commands (PP, TP) a poll: within the ~10 co
 # D-series unit takes; while streaming one (TP), leaving room for the laser's commands
 FRAME_WAIT_S = 5.0
 SIDES = ("left", "right")
+PROGRESS_EVERY_PAIRS = 30  # a progress event at the first poll after this many more pairs
 
 
 @dataclass
@@ -222,6 +223,7 @@ class SweepRun:
         self._background: tuple[np.ndarray, np.ndarray] | None = None
         self._smoother = StreamingSmoother()
         self._points = 0
+        self._reported_pairs = 0  # stripe pairs counted in the last progress event
         self._pids: dict[str, int] = {}  # of the watched processes, as first heard
         self._stream_times: list[float] = []  # exposure times of the stripe pairs processed
         self._positions: list[tuple[float, float]] = []  # (time, tilt) while streaming
@@ -423,7 +425,8 @@ class SweepRun:
                         self._process_queued(time.monotonic(), intake, stats)
                     return
                 next_poll = now + POSITION_POLL_S
-                if process and stats.pairs and stats.pairs % 30 == 0:
+                if process and stats.pairs >= self._reported_pairs + PROGRESS_EVERY_PAIRS:
+                    self._reported_pairs = stats.pairs
                     self.progress(self._progress(stats, expected))
             pair = self._frames(0.02, intake, stats)
             if pair is not None and process:

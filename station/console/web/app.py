@@ -1,0 +1,433 @@
+"""The web console's HTTP application (Starlette): the page, its JSON API, the live event
+stream (server-sent events), camera views (MJPEG) and each scan's files (docs/console.md).
+
+Reading goes through :class:`~station.console.web.station_watch.StationWatch` and the bags in
+the watch folder; the only requests that change anything start, retry or cancel a scan, exactly
+as `station scan`, `retry` and `cancel` do. No request reaches the laser: it is switched only
+by a sweep.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import uuid
+from collections.abc import AsyncIterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import zmq
+from sse_starlette.sse import EventSourceResponse
+from starlette.applications import Starlette
+from starlette.requests import Request
+from starlette.responses import (
+    FileResponse,
+    HTMLResponse,
+    JSONResponse,
+    PlainTextResponse,
+    Response,
+    StreamingResponse,
+)
+from starlette.routing import Mount, Route
+from starlette.staticfiles import StaticFiles
+from starlette.types import ASGIApp, Receive, Scope, Send
+
+from processing.errors import InputError
+from station.console.calibration_check import calibration_summary, check_calibration
+from station.console.client import run_retry_or_cancel
+from station.console.web.live_frames import CAMERAS, LiveFrames
+from station.console.web.page_tiles import PageTiles, dzi_descriptor
+from station.console.web.safe_paths import OutsideError, inside, valid_scan_id
+from station.console.web.security import SESSION_COOKIE, TOKEN_HEADER, Guard
+from station.console.web.station_watch import Broadcast, StationWatch
+from station.runtime.config import StationConfig
+from station.runtime.home import StationHome
+from station.runtime.sockets import PeerTimeoutError, RemoteError, RequestClient
+
+STATIC = Path(__file__).parent / "static"
+PREVIEWS = ("input", "restored", "before_after", "illumination_edges", "bleed_restored",
+            "shading", "mesh", "conformal_grid")
+TEXT_LIMITS = {"title": 500, "operator": 200, "notes": 5000, "rights": 2000, "batch": 200}
+MJPEG_BOUNDARY = "frame"
+MJPEG_SECONDS = 3600.0  # a camera view ends after this long; the page opens it again
+STILL_PREVIEW_PX = 1024
+KEEPALIVE_S = 2.0
+
+
+@dataclass
+class Console:
+    """What the application works with."""
+
+    home: StationHome
+    config: StationConfig
+    guard: Guard
+    watch: StationWatch
+    frames: LiveFrames
+    tiles: PageTiles
+    broadcast: Broadcast
+
+    @property
+    def watch_folder(self) -> Path:
+        return self.home.watch(self.config.watch)
+
+    @property
+    def calibration(self) -> Path:
+        """The calibration the station scans with: the configured one, else the one the
+        simulated rig publishes."""
+        return self.config.calibration or self.home.sim_rig.calibration
+
+
+def _error(status: int, message: str) -> JSONResponse:
+    return JSONResponse({"error": message}, status_code=status)
+
+
+class GuardMiddleware:
+    """Host, login, token and origin rules of :mod:`station.console.web.security`."""
+
+    OPEN_PATHS = ("/login", "/api/login", "/static/")
+
+    def __init__(self, app: ASGIApp, guard: Guard):
+        self.app = app
+        self.guard = guard
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        request = Request(scope)
+        refusal = self._refusal(request)
+        if refusal is not None:
+            await refusal(scope, receive, send)
+            return
+        await self.app(scope, receive, send)
+
+    def _refusal(self, request: Request) -> Response | None:
+        guard = self.guard
+        host = request.headers.get("host", "")
+        if not guard.host_allowed(host):
+            return PlainTextResponse(f"host {host!r} is not this console's", status_code=421)
+        path = request.url.path
+        if not any(path == p or path.startswith(p) for p in self.OPEN_PATHS) and \
+                not guard.logged_in(request.cookies.get(SESSION_COOKIE)):
+            if path.startswith("/api/"):
+                return _error(401, "log in first (POST /api/login with the console's token)")
+            return Response(status_code=303, headers={"location": "/login"})
+        if request.method not in ("GET", "HEAD"):
+            if not guard.origin_allowed(request.headers.get("origin"), request.url.scheme, host):
+                return _error(403, "cross-site request refused")
+            if path != "/api/login" and not guard.token_matches(
+                    request.headers.get(TOKEN_HEADER)):
+                return _error(403, f"the {TOKEN_HEADER} header is missing or wrong")
+        return None
+
+
+def _page(console: Console, name: str) -> HTMLResponse:
+    token = "" if console.guard.needs_login else console.guard.page_token
+    html = (STATIC / name).read_text(encoding="utf-8").replace("{{TOKEN}}", token)
+    return HTMLResponse(html, headers={"cache-control": "no-store",
+                                       "content-security-policy": CSP})
+
+
+CSP = ("default-src 'self'; img-src 'self' blob: data:; style-src 'self' 'unsafe-inline'; "
+       "script-src 'self'; "
+       "connect-src 'self'; frame-ancestors 'none'; base-uri 'none'; form-action 'self'")
+
+
+def build_app(console: Console) -> Starlette:
+    """The console's application over ``console`` (its threads are started and stopped with
+    the application's lifespan)."""
+
+    async def index(request: Request) -> Response:
+        return _page(console, "index.html")
+
+    async def login_page(request: Request) -> Response:
+        return _page(console, "login.html")
+
+    async def login(request: Request) -> Response:
+        body = await _json_body(request)
+        if isinstance(body, Response):
+            return body
+        session = console.guard.login(body.get("token"))
+        if session is None:
+            return _error(403, "wrong token")
+        response = JSONResponse({"ok": True, "token": console.guard.token})
+        response.set_cookie(SESSION_COOKIE, session, httponly=True, samesite="strict",
+                            secure=console.guard.tls, path="/")
+        return response
+
+    async def status(request: Request) -> Response:
+        return JSONResponse(console.watch.status)
+
+    async def scans(request: Request) -> Response:
+        return JSONResponse(console.watch.scans)
+
+    async def events(request: Request) -> Response:
+        queue = console.broadcast.subscribe()
+
+        async def stream() -> AsyncIterator[dict[str, str]]:
+            try:
+                yield {"event": "status", "data": json.dumps(console.watch.status)}
+                yield {"event": "scans", "data": json.dumps(console.watch.scans)}
+                for progress in list(console.watch.progress.values()):
+                    yield {"event": "progress", "data": json.dumps(progress)}
+                while True:
+                    name, data = await queue.get()
+                    yield {"event": name, "data": json.dumps(data)}
+            finally:
+                console.broadcast.unsubscribe(queue)
+
+        return EventSourceResponse(stream(), ping=15)
+
+    async def start_scan(request: Request) -> Response:
+        body = await _json_body(request)
+        if isinstance(body, Response):
+            return body
+        fields, problem = scan_fields(body)
+        if problem is not None:
+            return _error(400, problem)
+        try:
+            scan_id = await asyncio.to_thread(_ask_orchestrator, console.home, fields)
+        except (PeerTimeoutError, RemoteError, InputError) as exc:
+            return _error(503, f"the station did not start the scan: {exc}")
+        return JSONResponse({"scan_id": scan_id}, status_code=202)
+
+    async def retry_or_cancel(request: Request) -> Response:
+        scan_id, action = request.path_params["scan_id"], request.path_params["action"]
+        if action not in ("retry", "cancel"):
+            return _error(404, f"{action}: a scan can only be retried or cancelled")
+        if not valid_scan_id(scan_id):
+            return _error(404, f"{scan_id}: no such scan")
+        try:
+            result = await asyncio.to_thread(run_retry_or_cancel, action, scan_id, console.home)
+        except InputError as exc:
+            return _error(409, str(exc))
+        return JSONResponse(result)
+
+    async def scan_detail(request: Request) -> Response:
+        scan = _scan(console, request.path_params["scan_id"])
+        if scan is None:
+            return _error(404, f"{request.path_params['scan_id']}: no such scan")
+        detail: dict[str, Any] = {"scan": scan,
+                                  "progress": console.watch.progress.get(scan["scan_id"])}
+        bag = _bag(console, scan)
+        if bag is not None:
+            detail["bag"] = str(bag)
+            with contextlib.suppress(OutsideError, OSError, ValueError):
+                detail["report"] = json.loads(inside(bag, "data/report.json").read_text())
+            detail["previews"] = [name for name in PREVIEWS
+                                  if _exists(bag, f"data/previews/{name}.png")]
+            detail["mesh"] = _exists(bag, "data/mesh.ply")
+            detail["page"] = _exists(bag, "data/restored.tif")
+        return JSONResponse(detail)
+
+    async def scan_file(request: Request) -> Response:
+        name = request.path_params["name"]
+        relative = {"mesh.ply": "data/mesh.ply", "report.json": "data/report.json",
+                    **{f"{p}.png": f"data/previews/{p}.png" for p in PREVIEWS}}.get(name)
+        if relative is None:
+            return _error(404, f"{name}: no such file of a scan")
+        path = _scan_path(console, request.path_params["scan_id"], relative)
+        if path is None:
+            return _error(404, f"{name}: not found")
+        return FileResponse(path, headers={"cache-control": "private, max-age=3600"})
+
+    async def page_dzi(request: Request) -> Response:
+        master = _scan_path(console, request.path_params["scan_id"], "data/restored.tif")
+        if master is None:
+            return _error(404, "no restored page")
+        width, height = await asyncio.to_thread(console.tiles.size, master)
+        return Response(dzi_descriptor(width, height), media_type="application/xml")
+
+    async def page_tile(request: Request) -> Response:
+        master = _scan_path(console, request.path_params["scan_id"], "data/restored.tif")
+        if master is None:
+            return _error(404, "no restored page")
+        p = request.path_params
+        jpeg = await asyncio.to_thread(console.tiles.tile, master, p["level"], p["col"],
+                                       p["row"])
+        if jpeg is None:
+            return _error(404, "no such tile")
+        return Response(jpeg, media_type="image/jpeg",
+                        headers={"cache-control": "private, max-age=3600"})
+
+    async def camera_stream(request: Request) -> Response:
+        camera = request.path_params["camera"]
+        if camera not in CAMERAS:
+            return _error(404, f"{camera}: no such camera (left, right)")
+
+        async def frames() -> AsyncIterator[bytes]:
+            with console.frames.watching():
+                seen, started = 0, asyncio.get_running_loop().time()
+                while asyncio.get_running_loop().time() - started < MJPEG_SECONDS:
+                    if await request.is_disconnected():
+                        return
+                    newer = await asyncio.to_thread(console.frames.wait_newer, camera, seen,
+                                                    KEEPALIVE_S)
+                    if newer is None:
+                        continue
+                    seen, jpeg = newer
+                    yield (f"--{MJPEG_BOUNDARY}\r\nContent-Type: image/jpeg\r\n"
+                           f"Content-Length: {len(jpeg)}\r\n\r\n").encode() + jpeg + b"\r\n"
+
+        return StreamingResponse(
+            frames(), media_type=f"multipart/x-mixed-replace; boundary={MJPEG_BOUNDARY}",
+            headers={"cache-control": "no-store"})
+
+    async def camera_frame(request: Request) -> Response:
+        camera = request.path_params["camera"]
+        if camera not in CAMERAS:
+            return _error(404, f"{camera}: no such camera (left, right)")
+        with console.frames.watching():
+            newer = await asyncio.to_thread(console.frames.wait_newer, camera, 0, 6.0)
+        if newer is None:
+            return _error(503, f"no frame from the {camera} camera (is the station running?)")
+        return Response(newer[1], media_type="image/jpeg", headers={"cache-control": "no-store"})
+
+    async def still(request: Request) -> Response:
+        jpeg = await asyncio.to_thread(latest_still_jpeg, console.home)
+        if jpeg is None:
+            return _error(404, "no still image yet: the last scan's still is shown here")
+        return Response(jpeg, media_type="image/jpeg", headers={"cache-control": "no-store"})
+
+    async def calibration(request: Request) -> Response:
+        try:
+            return JSONResponse(await asyncio.to_thread(calibration_summary,
+                                                        console.calibration))
+        except (InputError, OSError) as exc:
+            return _error(404, f"no calibration to show: {exc}")
+
+    async def calibration_check(request: Request) -> Response:
+        return JSONResponse(await asyncio.to_thread(check_calibration, console.calibration,
+                                                    console.config))
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: Starlette) -> AsyncIterator[None]:
+        console.broadcast.loop = asyncio.get_running_loop()
+        console.watch.start()
+        console.frames.start()
+        try:
+            yield
+        finally:
+            console.watch.stop()
+            console.frames.stop()
+
+    routes = [
+        Route("/", index),
+        Route("/login", login_page),
+        Route("/api/login", login, methods=["POST"]),
+        Route("/api/status", status),
+        Route("/api/events", events),
+        Route("/api/scans", scans),
+        Route("/api/scans", start_scan, methods=["POST"]),
+        Route("/api/scans/{scan_id}", scan_detail),
+        Route("/api/scans/{scan_id}/{action:str}", retry_or_cancel, methods=["POST"]),
+        Route("/api/scans/{scan_id}/files/{name}", scan_file),
+        Route("/api/scans/{scan_id}/page.dzi", page_dzi),
+        Route("/api/scans/{scan_id}/page_files/{level:int}/{col:int}_{row:int}.jpg",
+              page_tile),
+        Route("/api/cameras/{camera}.mjpg", camera_stream),
+        Route("/api/cameras/{camera}.jpg", camera_frame),
+        Route("/api/still.jpg", still),
+        Route("/api/calibration", calibration),
+        Route("/api/calibration/check", calibration_check, methods=["POST"]),
+        Mount("/static", StaticFiles(directory=STATIC, follow_symlink=False), name="static"),
+    ]
+    app = Starlette(routes=routes, lifespan=lifespan)
+    app.add_middleware(GuardMiddleware, guard=console.guard)
+    return app
+
+
+async def _json_body(request: Request) -> dict[str, Any] | Response:
+    try:
+        body = await request.json()
+    except (ValueError, UnicodeDecodeError):
+        return _error(400, "the request's body is not JSON")
+    if not isinstance(body, dict):
+        return _error(400, "the request's body is not a JSON object")
+    return body
+
+
+def scan_fields(body: dict[str, Any]) -> tuple[dict[str, str | None], str | None]:
+    """The scan's text fields from a request's body, or the first problem with them: a title
+    is required; every field is text (any Unicode) within its length."""
+    fields: dict[str, str | None] = {}
+    for key, limit in TEXT_LIMITS.items():
+        value = body.get(key)
+        if value is not None and not isinstance(value, str):
+            return fields, f"{key}: must be text"
+        if isinstance(value, str) and len(value) > limit:
+            return fields, f"{key}: longer than {limit} characters"
+        fields[key] = value if value else None
+    if not (fields["title"] or "").strip():
+        return fields, "title: required"
+    unknown = sorted(set(body) - set(TEXT_LIMITS))
+    if unknown:
+        return fields, f"{unknown[0]}: not a field of a scan ({', '.join(TEXT_LIMITS)})"
+    return fields, None
+
+
+def _ask_orchestrator(home: StationHome, fields: dict[str, str | None]) -> str:
+    if not home.run.joinpath("orchestrator.control").exists():
+        raise InputError(home.root, "no station is running here (start it with `station up`)")
+    with RequestClient(zmq.Context.instance(), home.endpoint("orchestrator", "control"),
+                       "console-web", timeout_s=5.0, retries=1) as client:
+        reply = client.call("scan", request=uuid.uuid4().hex, **fields)[0]
+    return str(reply.result["scan_id"])
+
+
+def _scan(console: Console, scan_id: str) -> dict[str, Any] | None:
+    if not valid_scan_id(scan_id):
+        return None
+    return next((s for s in console.watch.scans if s["scan_id"] == scan_id), None)
+
+
+def _bag(console: Console, scan: dict[str, Any]) -> Path | None:
+    """The scan's bag folder, which must be inside the watch folder."""
+    if not scan.get("bag"):
+        return None
+    try:
+        return inside(console.watch_folder, Path(scan["bag"]).name)
+    except OutsideError:
+        return None
+
+
+def _scan_path(console: Console, scan_id: str, relative: str) -> Path | None:
+    scan = _scan(console, scan_id)
+    bag = None if scan is None else _bag(console, scan)
+    if bag is None:
+        return None
+    try:
+        return inside(bag, relative)
+    except OutsideError:
+        return None
+
+
+def _exists(bag: Path, relative: str) -> bool:
+    try:
+        return inside(bag, relative).is_file()
+    except OutsideError:
+        return False
+
+
+def latest_still_jpeg(home: StationHome) -> bytes | None:
+    """The still image of the newest scan bundle, at most STILL_PREVIEW_PX wide, as JPEG."""
+    bundles = home.root / "bundles"
+    if not bundles.is_dir():
+        return None
+    stills = sorted((p for p in bundles.glob("*/still.*") if p.suffix.lower() in
+                     (".png", ".jpg", ".jpeg", ".tif", ".tiff")),
+                    key=lambda p: p.stat().st_mtime)
+    for path in reversed(stills):
+        image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        if image is None:
+            continue
+        scale = min(1.0, STILL_PREVIEW_PX / image.shape[1])
+        if scale < 1.0:
+            image = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+        ok, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 85])
+        if ok:
+            return encoded.tobytes()
+    return None

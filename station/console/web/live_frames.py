@@ -1,0 +1,131 @@
+"""Live camera views for the web console: the video drivers' reduced frames, as JPEG.
+
+Each video driver publishes a reduced copy of its frames, a few a second, on its ``preview``
+endpoint (publish/subscribe, so a page that is slow or gone costs the camera nothing and the
+sweep's own frame stream is untouched). Outside a sweep a camera streams nothing, so while a
+page watches, this asks each driver for previews with a short lease (``preview``,
+``lease_s``) and renews it; when the last page stops watching the leases run out by
+themselves. Previews never touch the laser: during a sweep they show its stripe, otherwise the
+page as the camera sees it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+
+import cv2
+import numpy as np
+import zmq
+
+from station.runtime.home import StationHome
+from station.runtime.messages import FrameHeader
+from station.runtime.sockets import PeerTimeoutError, RemoteError, RequestClient, receive
+
+CAMERAS = ("left", "right")
+LEASE_S = 5.0  # how long a driver keeps previewing after the last request
+RENEW_S = 2.0
+JPEG_QUALITY = 80
+
+
+def frame_jpeg(header: FrameHeader, buffer: memoryview) -> bytes:
+    """One preview frame (grey or RGB uint8, as its header says) as JPEG bytes."""
+    image = np.frombuffer(buffer, np.uint8).reshape(header.height, header.width,
+                                                    header.channels)
+    if header.channels == 3:
+        image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+    ok, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+    if not ok:
+        raise ValueError("JPEG encoding failed")
+    return encoded.tobytes()
+
+
+class LiveFrames:
+    """The latest preview JPEG of each video camera, and the leases that keep them coming
+    while someone watches (``watching``)."""
+
+    def __init__(self, home: StationHome):
+        self.home = home
+        self.latest: dict[str, tuple[int, bytes]] = {}  # camera -> (sequence, JPEG)
+        self._watchers = 0
+        self._lock = threading.Condition()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="live-frames", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        with self._lock:
+            self._lock.notify_all()
+        self._thread.join(timeout=5.0)
+
+    @contextlib.contextmanager
+    def watching(self):
+        """While inside, previews are asked for."""
+        with self._lock:
+            self._watchers += 1
+        try:
+            yield self
+        finally:
+            with self._lock:
+                self._watchers -= 1
+
+    def wait_newer(self, camera: str, seen: int, timeout_s: float) -> tuple[int, bytes] | None:
+        """The camera's latest frame once it is newer than sequence ``seen``, or None."""
+        deadline = time.monotonic() + timeout_s
+        with self._lock:
+            while not self._stop.is_set():
+                current = self.latest.get(camera)
+                if current is not None and current[0] > seen:
+                    return current
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return None
+                self._lock.wait(left)
+        return None
+
+    def _run(self) -> None:
+        context = zmq.Context.instance()
+        socket = context.socket(zmq.SUB)
+        socket.linger = 0
+        socket.rcvhwm = 8
+        socket.setsockopt(zmq.SUBSCRIBE, b"")
+        for camera in CAMERAS:
+            socket.connect(self.home.endpoint(f"driver-{camera}", "preview"))
+        renewed = 0.0
+        count = 0
+        try:
+            while not self._stop.is_set():
+                with self._lock:
+                    watched = self._watchers > 0
+                if watched and time.monotonic() - renewed >= RENEW_S:
+                    renewed = time.monotonic()
+                    self._renew_leases()
+                if not socket.poll(100):
+                    continue
+                received = receive(socket)
+                if received is None or not isinstance(received[0], FrameHeader):
+                    continue
+                header, buffer = received
+                if buffer is None:
+                    continue
+                count += 1
+                jpeg = frame_jpeg(header, buffer)
+                with self._lock:
+                    self.latest[header.camera] = (count, jpeg)
+                    self._lock.notify_all()
+        finally:
+            socket.close()
+
+    def _renew_leases(self) -> None:
+        for camera in CAMERAS:
+            endpoint = self.home.endpoint(f"driver-{camera}", "control")
+            if not self.home.run.joinpath(f"driver-{camera}.control").exists():
+                continue
+            with contextlib.suppress(PeerTimeoutError, RemoteError), RequestClient(
+                    zmq.Context.instance(), endpoint, "console-web", timeout_s=0.5,
+                    retries=0) as client:
+                client.call("preview", lease_s=LEASE_S)

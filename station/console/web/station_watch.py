@@ -1,0 +1,181 @@
+"""What the web console shows of the station, kept current by one thread: the supervisor's
+status (the same facts as `station status`), the scans in the queue, and the progress events of
+the sweep and the workers, handed to every open page as they come.
+
+The station may be stopped: then the snapshot says so, and how to start it, and the thread
+keeps looking for it. The watcher only reads; nothing here changes the station's state.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import zmq
+
+from processing.errors import InputError
+from station.console.client import run_status
+from station.daemon.job_queue import JobQueue
+from station.daemon.supervisor import pid_file
+from station.runtime.home import StationHome
+from station.runtime.sockets import PeerTimeoutError, StatusMonitor
+
+STATUS_PERIOD_S = 0.5
+START_HINT = "start it with `station up` (or `systemctl start station.target`)"
+
+
+@dataclass
+class Broadcast:
+    """Messages to every open page: each subscriber is an asyncio queue on the server's loop,
+    fed from the watcher's thread."""
+
+    loop: asyncio.AbstractEventLoop | None = None
+    _queues: set[asyncio.Queue[tuple[str, Any]]] = field(default_factory=set)
+    _lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def subscribe(self) -> asyncio.Queue[tuple[str, Any]]:
+        self.loop = asyncio.get_running_loop()
+        queue: asyncio.Queue[tuple[str, Any]] = asyncio.Queue(maxsize=256)
+        with self._lock:
+            self._queues.add(queue)
+        return queue
+
+    def unsubscribe(self, queue: asyncio.Queue[tuple[str, Any]]) -> None:
+        with self._lock:
+            self._queues.discard(queue)
+
+    def send(self, name: str, data: Any) -> None:
+        if self.loop is None:
+            return
+        with self._lock:
+            queues = list(self._queues)
+        for queue in queues:
+            self.loop.call_soon_threadsafe(_offer, queue, (name, data))
+
+    @property
+    def listeners(self) -> int:
+        with self._lock:
+            return len(self._queues)
+
+
+def _offer(queue: asyncio.Queue[tuple[str, Any]], item: tuple[str, Any]) -> None:
+    """Queue ``item``; a page too slow to take its messages loses its oldest one."""
+    if queue.full():
+        with contextlib.suppress(asyncio.QueueEmpty):
+            queue.get_nowait()
+    queue.put_nowait(item)
+
+
+def stopped_status(home: StationHome, reason: str) -> dict[str, Any]:
+    """The snapshot of a station that does not answer: why, and how to start it."""
+    return {"running": False, "reason": reason, "hint": START_HINT, "home": str(home.root),
+            "processes": {}, "laser": "unknown", "queue": queue_counts(home)}
+
+
+def queue_counts(home: StationHome) -> dict[str, int]:
+    """The queue's counts as `station status` gives them, read from the queue itself."""
+    if not home.queue.exists():
+        return {"queued": 0, "running": 0, "done": 0, "failed": 0}
+    with JobQueue(home.queue) as queue:
+        return queue.counts()
+
+
+def station_status(home: StationHome, ask: Callable[[StationHome], dict[str, Any]] = run_status
+                   ) -> dict[str, Any]:
+    """The supervisor's `status`, with ``running``; else :func:`stopped_status`."""
+    if not pid_file(home).exists():
+        return stopped_status(home, "no station is running here")
+    try:
+        status = ask(home)
+    except (InputError, PeerTimeoutError) as exc:
+        return stopped_status(home, f"the station does not answer ({exc})")
+    return {"running": True, **status}
+
+
+def scan_list(home: StationHome) -> list[dict[str, Any]]:
+    """`station jobs --json`, newest first."""
+    if not home.queue.exists():
+        return []
+    with JobQueue(home.queue) as queue:
+        return [scan.as_json() for scan in reversed(queue.scans())]
+
+
+class StationWatch:
+    """The thread behind the page (module docstring): ``status`` and ``scans`` are the latest
+    snapshots; changes and progress events go to ``broadcast``."""
+
+    def __init__(self, home: StationHome, broadcast: Broadcast,
+                 period_s: float = STATUS_PERIOD_S):
+        self.home = home
+        self.broadcast = broadcast
+        self.period_s = period_s
+        self.status: dict[str, Any] = stopped_status(home, "not asked yet")
+        self.scans: list[dict[str, Any]] = []
+        self.progress: dict[str, dict[str, Any]] = {}  # scan id -> its latest progress event
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="station-watch", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+
+    def _status_sources(self) -> list[str]:
+        workers = sorted(path.stem for path in self.home.run.glob("worker-*.status"))
+        return [self.home.endpoint(name, "status")
+                for name in ("orchestrator", "supervisor", *workers)]
+
+    def _run(self) -> None:
+        monitor: StatusMonitor | None = None
+        sources: list[str] = []
+        last_poll = 0.0
+        try:
+            while not self._stop.is_set():
+                if monitor is None or sources != self._status_sources():
+                    if monitor is not None:
+                        monitor.close()
+                    sources = self._status_sources()
+                    monitor = StatusMonitor(zmq.Context.instance(), sources)
+                monitor.poll(0.1)
+                for event in monitor.events:
+                    if event.name == "progress" and "scan_id" in event.data:
+                        self.progress[event.data["scan_id"]] = {
+                            "source": event.source, **event.data}
+                        self.broadcast.send("progress", {"source": event.source, **event.data})
+                monitor.events.clear()
+                if time.monotonic() - last_poll >= self.period_s:
+                    last_poll = time.monotonic()
+                    self._refresh()
+        finally:
+            if monitor is not None:
+                monitor.close()
+
+    def _refresh(self) -> None:
+        status = station_status(self.home)
+        if _without_ages(status) != _without_ages(self.status) or status["running"]:
+            self.broadcast.send("status", status)
+        self.status = status
+        scans = scan_list(self.home)
+        if scans != self.scans:
+            self.scans = scans
+            self.broadcast.send("scans", scans)
+
+
+def _without_ages(status: dict[str, Any]) -> dict[str, Any]:
+    """``status`` without the heartbeat ages, which change at every look."""
+    processes = {name: {k: v for k, v in p.items() if k != "heartbeat_age_s"}
+                 for name, p in status.get("processes", {}).items()}
+    return {**status, "processes": processes}
+
+
+def bag_folder(scan: dict[str, Any]) -> Path | None:
+    """The delivered bag's folder of a `jobs` entry, when it has one."""
+    return Path(scan["bag"]) if scan.get("bag") else None
