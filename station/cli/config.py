@@ -12,6 +12,7 @@ from station.simulator import check_simulated_rig
 def run(args: argparse.Namespace) -> int:
     config = load_config(args.file)
     check_simulated_rig(config, args.file)
+    config.console.secret_token()  # a token file that cannot be read is named now
     print(json.dumps({"file": str(args.file), "valid": True,
                       "simulated": config.sim is not None}))
     return 0

@@ -21,8 +21,8 @@ class OutsideError(LookupError):
 def inside(root: Path, relative: str | Path) -> Path:
     """``root / relative`` resolved, symbolic links followed; OutsideError when it does not
     exist or is not inside ``root`` (itself resolved)."""
-    base = Path(root).resolve(strict=True)
     try:
+        base = Path(root).resolve(strict=True)
         target = (base / relative).resolve(strict=True)
     except (FileNotFoundError, NotADirectoryError, RuntimeError) as exc:  # RuntimeError: a loop
         raise OutsideError(f"{relative}: no such file") from exc

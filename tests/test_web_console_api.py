@@ -1,0 +1,217 @@
+"""The web console's HTTP API without a browser or a running station: what a stopped station
+looks like, who may change state (token, origin, host, login), that no request reaches a file
+outside the station's own folders (plain, percent-encoded and symlinked traversal), and the
+scan form's checks."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import tifffile
+from starlette.testclient import TestClient
+
+from station.console.web.app import build_app, scan_fields
+from station.console.web.server import console_for
+from station.daemon.job_queue import JobQueue
+from station.runtime.config import simulated_config
+from station.runtime.home import StationHome
+
+TOKEN = "a-long-enough-console-token"
+
+
+def delivered_scan(home: StationHome, title: str = "Carte de l'Île — 東京") -> tuple[str, Path]:
+    """A delivered scan in the queue and its bag (previews, report, mesh, master)."""
+    with JobQueue(home.queue) as queue:
+        scan_id = queue.new_scan(title, "A. Archivist")
+        bag = home.watch() / scan_id
+        (bag / "data" / "previews").mkdir(parents=True)
+        queue.enqueue(scan_id, home.root / "bundles" / scan_id)
+        queue.delivered(scan_id, bag)
+    picture = np.full((40, 60, 3), 200, np.uint8)
+    for name in ("input", "restored", "before_after"):
+        cv2.imwrite(str(bag / "data" / "previews" / f"{name}.png"), picture)
+    (bag / "data" / "report.json").write_text(json.dumps({"shading": {"applied": "none"}}))
+    tifffile.imwrite(bag / "data" / "restored.tif", np.full((300, 520, 3), 180, np.uint8))
+    return scan_id, bag
+
+
+@pytest.fixture
+def home(tmp_path: Path) -> StationHome:
+    root = tmp_path / "home"
+    root.mkdir()
+    return StationHome(root)
+
+
+def client_for(home: StationHome, **console: object) -> TestClient:
+    config = simulated_config()
+    if console:
+        config = config.model_copy(update={"console": config.console.model_copy(update=console)})
+    return TestClient(build_app(console_for(home, config)), base_url="http://127.0.0.1:8080")
+
+
+def wait_for_scan(client: TestClient, scan_id: str) -> dict:
+    """The scan's detail once the console's watcher has read the queue (every 0.5 s)."""
+    deadline = time.monotonic() + 30.0
+    while (detail := client.get(f"/api/scans/{scan_id}")).status_code != 200:
+        assert time.monotonic() < deadline, detail.text
+        time.sleep(0.05)
+    return detail.json()
+
+
+def page_token(client: TestClient) -> str:
+    html = client.get("/").text
+    return html.split('name="station-token" content="')[1].split('"')[0]
+
+
+def test_a_stopped_station_is_shown_as_stopped_with_how_to_start_it(home) -> None:
+    with client_for(home) as client:
+        status = client.get("/api/status").json()
+        assert status["running"] is False
+        assert "station up" in status["hint"]
+        assert status["queue"] == {"queued": 0, "running": 0, "done": 0, "failed": 0}
+        page = client.get("/")
+        assert page.status_code == 200 and "stopped-banner" in page.text
+        started = client.post("/api/scans", json={"title": "x"},
+                              headers={"x-station-token": page_token(client)})
+        assert started.status_code == 503
+        assert "station up" in started.json()["error"]
+
+
+def test_state_changes_need_the_page_token_and_the_consoles_own_origin(home) -> None:
+    scan_id, _ = delivered_scan(home)
+    with client_for(home) as client:
+        token = page_token(client)
+        assert len(token) >= 32
+        path = f"/api/scans/{scan_id}/cancel"
+        assert client.post(path).status_code == 403  # no token
+        assert client.post(path, headers={"x-station-token": "guess"}).status_code == 403
+        cross = client.post(path, headers={"x-station-token": token,
+                                           "origin": "http://evil.example"})
+        assert cross.status_code == 403 and "cross-site" in cross.json()["error"]
+        same = client.post(path, headers={"x-station-token": token,
+                                          "origin": "http://127.0.0.1:8080"})
+        # the token and origin pass; a delivered scan cannot be cancelled: the queue says why
+        assert same.status_code == 409, same.text
+
+
+def test_a_host_name_other_than_the_consoles_is_refused(home) -> None:
+    with client_for(home) as client:
+        assert client.get("/api/status", headers={"host": "rebound.example:8080"}
+                          ).status_code == 421
+        assert client.get("/api/status", headers={"host": "localhost:8080"}).status_code == 200
+
+
+def test_with_a_configured_token_everything_needs_a_login(home) -> None:
+    with client_for(home, bind="0.0.0.0", token=TOKEN) as client:
+        assert client.get("/api/status").status_code == 401
+        assert client.get("/", follow_redirects=False).status_code == 303
+        assert client.get("/login").status_code == 200
+        assert TOKEN not in client.get("/login").text
+        assert client.post("/api/login", json={"token": "wrong-token-wrong"}).status_code == 403
+        login = client.post("/api/login", json={"token": TOKEN})
+        assert login.status_code == 200
+        cookie = login.headers["set-cookie"].lower()
+        assert "httponly" in cookie and "samesite=strict" in cookie
+        assert client.get("/api/status").status_code == 200
+        assert TOKEN not in client.get("/").text  # the page does not carry it
+        assert client.post("/api/scans", json={"title": "t"}).status_code == 403
+        started = client.post("/api/scans", json={"title": "t"},
+                              headers={"x-station-token": TOKEN})
+        assert started.status_code == 503  # allowed; no station runs
+
+
+def test_a_delivered_scan_shows_its_report_previews_and_page_tiles(home) -> None:
+    scan_id, bag = delivered_scan(home)
+    with client_for(home) as client:
+        detail = wait_for_scan(client, scan_id)
+        assert detail["scan"]["title"] == "Carte de l'Île — 東京"
+        assert detail["bag"] == str(bag.resolve())
+        assert {"input", "restored", "before_after"} <= set(detail["previews"])
+        assert detail["page"] is True and detail["mesh"] is False
+        assert client.get(f"/api/scans/{scan_id}/files/input.png").status_code == 200
+        dzi = client.get(f"/api/scans/{scan_id}/page.dzi").text
+        assert 'Width="520" Height="300"' in dzi
+        tile = client.get(f"/api/scans/{scan_id}/page_files/10/1_0.jpg")
+        assert tile.status_code == 200 and tile.headers["content-type"] == "image/jpeg"
+        decoded = cv2.imdecode(np.frombuffer(tile.content, np.uint8), cv2.IMREAD_COLOR)
+        assert decoded.shape == (257, 258, 3)  # 256 and an overlap of 1 on each inner side
+        assert client.get(f"/api/scans/{scan_id}/page_files/10/9_9.jpg").status_code == 404
+
+
+@pytest.mark.parametrize("path", [
+    "/static/../app.py", "/static/%2e%2e/app.py", "/static/..%2fapp.py",
+    "/static/%2e%2e%2f%2e%2e%2fruntime/config.py",
+    "/api/scans/..%2f..%2fetc/files/input.png", "/api/scans/%2e%2e/files/input.png",
+    "/api/scans/20261214T072849-1a2b3c4d/files/..%2f..%2fqueue.sqlite",
+    "/api/scans/20261214T072849-1a2b3c4d/files/%2e%2e%2fbag-info.txt",
+])
+def test_traversal_reaches_nothing(home, path) -> None:
+    delivered_scan(home)
+    (home.root / "secret.txt").write_text("not for the web")
+    with client_for(home) as client:
+        response = client.get(path)
+        assert response.status_code in (404, 400), (path, response.status_code)
+        assert "not for the web" not in response.text
+        assert "import" not in response.text
+
+
+def test_a_symlink_planted_in_a_bag_or_the_static_folder_leads_nowhere(home, tmp_path) -> None:
+    scan_id, bag = delivered_scan(home)
+    outside = tmp_path / "outside.png"
+    cv2.imwrite(str(outside), np.zeros((4, 4, 3), np.uint8))
+    planted = bag / "data" / "previews" / "shading.png"
+    planted.symlink_to(outside)
+    (bag / "data" / "mesh.ply").symlink_to("/etc/passwd")
+    with client_for(home) as client:
+        detail = wait_for_scan(client, scan_id)
+        assert "shading" not in detail["previews"] and detail["mesh"] is False
+        assert client.get(f"/api/scans/{scan_id}/files/shading.png").status_code == 404
+        mesh = client.get(f"/api/scans/{scan_id}/files/mesh.ply")
+        assert mesh.status_code == 404 and "root:" not in mesh.text
+
+
+def test_a_bag_recorded_outside_the_watch_folder_is_not_served(home, tmp_path) -> None:
+    elsewhere = tmp_path / "elsewhere"
+    (elsewhere / "data" / "previews").mkdir(parents=True)
+    cv2.imwrite(str(elsewhere / "data" / "previews" / "input.png"), np.zeros((4, 4, 3), np.uint8))
+    with JobQueue(home.queue) as queue:
+        scan_id = queue.new_scan("moved")
+        queue.delivered(scan_id, elsewhere)
+    with client_for(home) as client:
+        assert "bag" not in wait_for_scan(client, scan_id)
+        assert client.get(f"/api/scans/{scan_id}/files/input.png").status_code == 404
+
+
+def test_no_route_switches_the_laser() -> None:
+    from starlette.routing import Route
+
+    app = build_app(console_for(StationHome(Path("/nonexistent")), simulated_config()))
+    changing = sorted(r.path for r in app.routes
+                      if isinstance(r, Route) and (r.methods or set()) - {"GET", "HEAD"})
+    assert changing == ["/api/calibration/check", "/api/login", "/api/scans",
+                        "/api/scans/{scan_id}/{action:str}"]
+    assert not any("laser" in r.path for r in app.routes if isinstance(r, Route))
+
+
+@pytest.mark.parametrize(("body", "problem"), [
+    ({}, "title: required"),
+    ({"title": "   "}, "title: required"),
+    ({"title": 3}, "title: must be text"),
+    ({"title": "t", "notes": "x" * 5001}, "notes: longer than 5000 characters"),
+    ({"title": "t", "laser": "on"}, "laser: not a field of a scan"),
+])
+def test_the_scan_form_is_checked_field_by_field(body, problem) -> None:
+    assert problem in (scan_fields(body)[1] or "")
+
+
+def test_any_script_comes_through_the_scan_form_unchanged() -> None:
+    text = "Carte de l'Île — Ελλάδα, Москва, 東京, القاهرة, ירושלים 🗺️"
+    fields, problem = scan_fields({"title": text, "rights": "© 公有領域", "operator": ""})
+    assert problem is None
+    assert fields["title"] == text and fields["rights"] == "© 公有領域"
+    assert fields["operator"] is None
