@@ -17,7 +17,7 @@ from station.runtime import sd_notify
 UNITS = Path(__file__).resolve().parents[1] / "systemd"
 INSTANCES = ["station.target", "station-queue.service", "station-orchestrator.service",
              "station-worker@1.service", "station-driver@left.service",
-             "station-driver@pantilt.service"]
+             "station-driver@pantilt.service", "station-console.service"]
 
 
 def installed_units(tmp_path: Path) -> Path:
@@ -85,7 +85,12 @@ def test_the_example_configuration_delivers_where_the_units_may_write() -> None:
     for unit in UNITS.glob("*.service"):
         writable = next(line for line in unit_lines(unit.name)
                         if line.startswith("ReadWritePaths=")).split("=", 1)[1].split()
-        assert str(example.watch) in writable, unit
+        if unit.name == "station-console.service":  # it shows the bags, and writes none
+            readable = next(line for line in unit_lines(unit.name)
+                            if line.startswith("ReadOnlyPaths=")).split("=", 1)[1].split()
+            assert str(example.watch) in readable and str(example.watch) not in writable
+        else:
+            assert str(example.watch) in writable, unit
 
 
 def test_the_udev_rules_give_the_driver_groups_their_devices() -> None:

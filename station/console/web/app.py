@@ -45,6 +45,7 @@ from station.console.web.security import SESSION_COOKIE, TOKEN_HEADER, Guard
 from station.console.web.station_watch import Broadcast, StationWatch
 from station.runtime.config import StationConfig
 from station.runtime.home import StationHome
+from station.runtime.sd_notify import Watchdog, ready
 from station.runtime.sockets import PeerTimeoutError, RemoteError, RequestClient
 
 STATIC = Path(__file__).parent / "static"
@@ -308,9 +309,12 @@ def build_app(console: Console) -> Starlette:
         console.broadcast.loop = asyncio.get_running_loop()
         console.watch.start()
         console.frames.start()
+        beating = asyncio.create_task(_watchdog_beats())
+        ready()  # systemd (Type=notify): the console answers from now on
         try:
             yield
         finally:
+            beating.cancel()
             console.watch.stop()
             console.frames.stop()
 
@@ -338,6 +342,14 @@ def build_app(console: Console) -> Starlette:
     app = Starlette(routes=routes, lifespan=lifespan)
     app.add_middleware(GuardMiddleware, guard=console.guard)
     return app
+
+
+async def _watchdog_beats() -> None:
+    """Ping systemd's watchdog while the server's event loop turns."""
+    watchdog = Watchdog()
+    while True:
+        watchdog.ping()
+        await asyncio.sleep(1.0)
 
 
 async def _json_body(request: Request) -> dict[str, Any] | Response:

@@ -49,6 +49,7 @@ function showStatus(s) {
   $("queue-state").textContent =
     `queued ${q.queued} · processing ${q.running} · delivered ${q.done} · failed ${q.failed}`;
   $("start-scan").disabled = !s.running;
+  cameras(s.running);
   const body = $("processes").tBodies[0];
   body.replaceChildren();
   for (const [name, p] of Object.entries(s.processes)) {
@@ -126,7 +127,7 @@ function showCurrent() {
   if (seen.process && state === "processing") {
     const p = seen.process;
     const elapsed = (Date.now() - seen.processStarted) / 1000;
-    const left = p.fraction > 0.05 ? elapsed * (1 - p.fraction) / p.fraction : null;
+    const left = p.fraction > 0.05 && elapsed > 2 ? elapsed * (1 - p.fraction) / p.fraction : null;
     stage = `, ${p.stage}` + (left != null ? `, about ${seconds(left)} left` : "");
   }
   $("process-text").textContent = `${Math.round(100 * processing)} %${stage}`;
@@ -244,14 +245,28 @@ async function openScan(scanId) {
 
 $("close-detail").addEventListener("click", () => $("scan-detail").close());
 
-function cameras() {
-  $("camera-left").src = "/api/cameras/left.mjpg";
-  $("camera-right").src = "/api/cameras/right.mjpg";
+// The live views run while the station does: a stream of a stopped camera would never end
+// loading.
+let camerasOn = false;
+function cameras(running) {
+  if (running === camerasOn) return;
+  camerasOn = running;
+  for (const side of ["left", "right"]) {
+    const view = $(`camera-${side}`);
+    if (running) view.src = `/api/cameras/${side}.mjpg`;
+    else view.removeAttribute("src");
+  }
   refreshStill();
 }
 
 function refreshStill() {
   $("still-image").src = `/api/still.jpg?t=${Date.now()}`;
+}
+
+// A view with nothing to show says so instead of a broken image.
+for (const id of ["camera-left", "camera-right", "still-image"]) {
+  $(id).addEventListener("error", () => $(id).classList.add("empty"));
+  $(id).addEventListener("load", () => $(id).classList.remove("empty"));
 }
 
 function connect() {
@@ -271,5 +286,5 @@ function connect() {
 
 window.stationConsole = {openScan};
 connect();
-cameras();
+refreshStill();
 showCalibration();
