@@ -120,3 +120,25 @@ def from_srgb(image: np.ndarray, name: str) -> np.ndarray:
         np.asarray(image, np.float64), "sRGB", SPACES[name], chromatic_adaptation_transform=
         "Bradford", apply_cctf_decoding=True, apply_cctf_encoding=True)
     return np.clip(converted, 0.0, 1.0).astype(np.float32)
+
+
+def to_srgb(image: np.ndarray, name: str) -> np.ndarray:
+    """An image (H, W, 3) in [0, 1] encoded in the space ``name`` as sRGB-encoded, clipped to
+    [0, 1] (float32): the inverse of :func:`from_srgb`; the image itself for sRGB."""
+    if name == "sRGB":
+        return image
+    _space(name)
+    converted = colour_science().RGB_to_RGB(
+        np.asarray(image, np.float64), SPACES[name], "sRGB", chromatic_adaptation_transform=
+        "Bradford", apply_cctf_decoding=True, apply_cctf_encoding=True)
+    return np.clip(converted, 0.0, 1.0).astype(np.float32)
+
+
+def space_of_profile(profile: bytes | None) -> str:
+    """The name (a key of SPACES) of the space whose profile :func:`icc_profile` built is
+    ``profile``; sRGB for none or another profile."""
+    if profile:
+        for name in SPACES:
+            if bytes(profile) == icc_profile(name):
+                return name
+    return "sRGB"

@@ -3,8 +3,9 @@ zoomable viewer (OpenSeadragon).
 
 A DZI of a W x H image has levels 0..L with L = ceil(log2(max(W, H))); level k is the image
 scaled by 2^(k - L) (each side rounded up), cut into tiles of ``TILE`` pixels with ``OVERLAP``
-pixels shared with each neighbour. Tiles are 8-bit JPEG for the screen; the master itself is
-not changed.
+pixels shared with each neighbour. Tiles are 8-bit sRGB JPEG for the screen (a master in Adobe
+RGB or eciRGB v2, as its embedded profile says, is converted tile by tile); the master itself
+is not changed.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 import tifffile
+
+from processing.icc_profile import space_of_profile, to_srgb
 
 TILE = 256
 OVERLAP = 1
@@ -59,7 +62,7 @@ def dzi_descriptor(width: int, height: int) -> str:
 
 
 def display_rgb8(image: np.ndarray) -> np.ndarray:
-    """The master's pixels as 8-bit RGB for the screen (16-bit scaled, alpha dropped)."""
+    """The master's pixels as 8-bit RGB (16-bit scaled, alpha dropped), in its own space."""
     if image.ndim == 2:
         image = np.repeat(image[..., None], 3, axis=2)
     image = image[..., :3]
@@ -68,11 +71,20 @@ def display_rgb8(image: np.ndarray) -> np.ndarray:
     return image.astype(np.uint8)
 
 
+def screen_tile(part: np.ndarray, space: str) -> np.ndarray:
+    """An 8-bit tile of a master in ``space`` as 8-bit sRGB."""
+    if space == "sRGB":
+        return part
+    converted = to_srgb(part.astype(np.float32) / 255.0, space)
+    return np.round(converted * 255.0).astype(np.uint8)
+
+
 @dataclass
 class _Pyramid:
     levels: dict[int, np.ndarray]
     width: int
     height: int
+    space: str  # the master's colour space (processing.icc_profile.SPACES)
 
     def level(self, level: int) -> np.ndarray:
         if level not in self.levels:
@@ -94,9 +106,13 @@ class PageTiles:
             if master in self._pages:
                 self._pages.move_to_end(master)
                 return self._pages[master]
-        full = display_rgb8(tifffile.imread(master))
+        with tifffile.TiffFile(master) as tiff:
+            page = tiff.pages[0]
+            full = display_rgb8(page.asarray())
+            profile = page.tags.get(34675)  # InterColorProfile
+            space = space_of_profile(profile.value if profile is not None else None)
         height, width = full.shape[:2]
-        pyramid = _Pyramid({max_level(width, height): full}, width, height)
+        pyramid = _Pyramid({max_level(width, height): full}, width, height, space)
         with self._lock:
             self._pages[master] = pyramid
             while len(self._pages) > CACHED_PAGES:
@@ -116,6 +132,7 @@ class PageTiles:
         x0, y0, x1, y1 = box
         with self._lock:
             part = pyramid.level(level)[y0:y1, x0:x1]
+        part = screen_tile(part, pyramid.space)
         ok, encoded = cv2.imencode(".jpg", cv2.cvtColor(part, cv2.COLOR_RGB2BGR),
                                    [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
         return encoded.tobytes() if ok else None
