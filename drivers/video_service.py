@@ -142,7 +142,8 @@ class VideoDevice:
     def _publish_preview(self, captured: CapturedFrame) -> None:
         """Publish a reduced copy of ``captured``; no one taking it costs nothing."""
         assert self.preview_socket is not None
-        self._next_preview = self.clock() + 1.0 / PREVIEW_FPS
+        period = 1.0 / PREVIEW_FPS  # kept on average, however the frames fall
+        self._next_preview = max(self._next_preview + period, self.clock() + 0.5 * period)
         small = reduced_frame(captured.frame, PREVIEW_WIDTH)
         header = FrameHeader(source=self.name, seq=self._preview_sequence(), camera=self.camera,
                              index=captured.index, timestamp=captured.timestamp,

@@ -113,10 +113,12 @@ function showCurrent() {
   $("current").hidden = false;
   $("current-id").textContent = current;
   $("current-title").textContent = scan ? scan.title : "";
-  const state = scan ? scan.state : "scanning";
+  // a worker's events can come before the queue's list says it took the scan
+  let state = scan ? scan.state : "scanning";
+  if (["scanning", "queued"].includes(state) && seen.process) state = "processing";
   let sweep = seen.sweep ? seen.sweep.fraction || 0 : 0;
   let processing = seen.process ? seen.process.fraction || 0 : 0;
-  if (["queued", "processing", "delivered"].includes(state)) sweep = 1;
+  if (["queued", "processing", "delivered"].includes(state) || seen.process) sweep = 1;
   if (state === "delivered") processing = 1;
   $("sweep-bar").value = Math.round(100 * sweep);
   $("process-bar").value = Math.round(100 * processing);
@@ -142,7 +144,10 @@ function onProgress(event) {
     seen.processStarted = seen.processStarted || Date.now();
     seen.process = event;
   } else {
-    seen.sweep = event;
+    // checkpoints carry no fraction: the sweep stays where it was, and is done at its end
+    const before = seen.sweep ? seen.sweep.fraction || 0 : 0;
+    const fraction = event.checkpoint === "sweep done" ? 1 : event.fraction ?? before;
+    seen.sweep = {...event, fraction: Math.max(before, fraction)};
   }
   if (event.scan_id === current) showCurrent();
 }
