@@ -18,7 +18,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import cv2
 import zmq
 from sse_starlette.sse import EventSourceResponse
 from starlette.applications import Starlette
@@ -27,34 +26,39 @@ from starlette.responses import (
     FileResponse,
     HTMLResponse,
     JSONResponse,
-    PlainTextResponse,
     Response,
     StreamingResponse,
 )
 from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
-from starlette.types import ASGIApp, Receive, Scope, Send
 
 from processing.errors import InputError
 from station.console.calibration_check import calibration_summary, check_calibration
 from station.console.client import run_retry_or_cancel
+from station.console.web.guard_middleware import GuardMiddleware, json_error
 from station.console.web.live_frames import CAMERAS, LiveFrames
 from station.console.web.page_tiles import PageTiles, dzi_descriptor
 from station.console.web.safe_paths import OutsideError, inside, valid_scan_id
-from station.console.web.security import SESSION_COOKIE, TOKEN_HEADER, Guard
+from station.console.web.scan_files import (
+    PREVIEWS,
+    SCAN_FILES,
+    bag_of,
+    find_scan,
+    has_file,
+    scan_file,
+)
+from station.console.web.security import SESSION_COOKIE, Guard
 from station.console.web.station_watch import Broadcast, StationWatch
+from station.console.web.still_preview import latest_still_jpeg
 from station.runtime.config import StationConfig
 from station.runtime.home import StationHome
 from station.runtime.sd_notify import Watchdog, ready
 from station.runtime.sockets import PeerTimeoutError, RemoteError, RequestClient
 
 STATIC = Path(__file__).parent / "static"
-PREVIEWS = ("input", "restored", "before_after", "illumination_edges", "bleed_restored",
-            "shading", "mesh", "conformal_grid")
 TEXT_LIMITS = {"title": 500, "operator": 200, "notes": 5000, "rights": 2000, "batch": 200}
 MJPEG_BOUNDARY = "frame"
 MJPEG_SECONDS = 3600.0  # a camera view ends after this long; the page opens it again
-STILL_PREVIEW_PX = 1024
 KEEPALIVE_S = 2.0
 
 
@@ -80,49 +84,9 @@ class Console:
         simulated rig publishes."""
         return self.config.calibration or self.home.sim_rig.calibration
 
-
-def _error(status: int, message: str) -> JSONResponse:
-    return JSONResponse({"error": message}, status_code=status)
-
-
-class GuardMiddleware:
-    """Host, login, token and origin rules of :mod:`station.console.web.security`."""
-
-    OPEN_PATHS = ("/login", "/api/login", "/static/")
-
-    def __init__(self, app: ASGIApp, guard: Guard):
-        self.app = app
-        self.guard = guard
-
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
-        request = Request(scope)
-        refusal = self._refusal(request)
-        if refusal is not None:
-            await refusal(scope, receive, send)
-            return
-        await self.app(scope, receive, send)
-
-    def _refusal(self, request: Request) -> Response | None:
-        guard = self.guard
-        host = request.headers.get("host", "")
-        if not guard.host_allowed(host):
-            return PlainTextResponse(f"host {host!r} is not this console's", status_code=421)
-        path = request.url.path
-        if not any(path == p or path.startswith(p) for p in self.OPEN_PATHS) and \
-                not guard.logged_in(request.cookies.get(SESSION_COOKIE)):
-            if path.startswith("/api/"):
-                return _error(401, "log in first (POST /api/login with the console's token)")
-            return Response(status_code=303, headers={"location": "/login"})
-        if request.method not in ("GET", "HEAD"):
-            if not guard.origin_allowed(request.headers.get("origin"), request.url.scheme, host):
-                return _error(403, "cross-site request refused")
-            if path != "/api/login" and not guard.token_matches(
-                    request.headers.get(TOKEN_HEADER)):
-                return _error(403, f"the {TOKEN_HEADER} header is missing or wrong")
-        return None
+    def file(self, scan_id: str, relative: str) -> Path | None:
+        """``relative`` in the delivered bag of ``scan_id`` (station.console.web.scan_files)."""
+        return scan_file(self.watch_folder, self.watch.scans, scan_id, relative)
 
 
 def _page(console: Console, name: str) -> HTMLResponse:
@@ -153,7 +117,7 @@ def build_app(console: Console) -> Starlette:
             return body
         session = console.guard.login(body.get("token"))
         if session is None:
-            return _error(403, "wrong token")
+            return json_error(403, "wrong token")
         response = JSONResponse({"ok": True, "token": console.guard.token})
         response.set_cookie(SESSION_COOKIE, session, httponly=True, samesite="strict",
                             secure=console.guard.tls, path="/")
@@ -188,76 +152,75 @@ def build_app(console: Console) -> Starlette:
             return body
         fields, problem = scan_fields(body)
         if problem is not None:
-            return _error(400, problem)
+            return json_error(400, problem)
         try:
             scan_id = await asyncio.to_thread(_ask_orchestrator, console.home, fields)
         except (PeerTimeoutError, RemoteError, InputError) as exc:
-            return _error(503, f"the station did not start the scan: {exc}")
+            return json_error(503, f"the station did not start the scan: {exc}")
         return JSONResponse({"scan_id": scan_id}, status_code=202)
 
     async def retry_or_cancel(request: Request) -> Response:
         scan_id, action = request.path_params["scan_id"], request.path_params["action"]
         if action not in ("retry", "cancel"):
-            return _error(404, f"{action}: a scan can only be retried or cancelled")
+            return json_error(404, f"{action}: a scan can only be retried or cancelled")
         if not valid_scan_id(scan_id):
-            return _error(404, f"{scan_id}: no such scan")
+            return json_error(404, f"{scan_id}: no such scan")
         try:
             result = await asyncio.to_thread(run_retry_or_cancel, action, scan_id, console.home)
         except InputError as exc:
-            return _error(409, str(exc))
+            return json_error(409, str(exc))
         return JSONResponse(result)
 
     async def scan_detail(request: Request) -> Response:
-        scan = _scan(console, request.path_params["scan_id"])
+        scan = find_scan(console.watch.scans, request.path_params["scan_id"])
         if scan is None:
-            return _error(404, f"{request.path_params['scan_id']}: no such scan")
+            return json_error(404, f"{request.path_params['scan_id']}: no such scan")
         detail: dict[str, Any] = {"scan": scan,
                                   "progress": console.watch.progress.get(scan["scan_id"])}
-        bag = _bag(console, scan)
+        bag = bag_of(console.watch_folder, scan)
         if bag is not None:
             detail["bag"] = str(bag)
             with contextlib.suppress(OutsideError, OSError, ValueError):
                 detail["report"] = json.loads(inside(bag, "data/report.json").read_text())
             detail["previews"] = [name for name in PREVIEWS
-                                  if _exists(bag, f"data/previews/{name}.png")]
-            detail["mesh"] = _exists(bag, "data/mesh.ply")
-            detail["page"] = _exists(bag, "data/restored.tif")
+                                  if has_file(bag, f"data/previews/{name}.png")]
+            detail["mesh"] = has_file(bag, "data/mesh.ply")
+            detail["page"] = has_file(bag, "data/restored.tif")
         return JSONResponse(detail)
 
     async def scan_file(request: Request) -> Response:
         name = request.path_params["name"]
-        relative = {"mesh.ply": "data/mesh.ply", "report.json": "data/report.json",
-                    **{f"{p}.png": f"data/previews/{p}.png" for p in PREVIEWS}}.get(name)
+        relative = SCAN_FILES.get(name)
         if relative is None:
-            return _error(404, f"{name}: no such file of a scan")
-        path = _scan_path(console, request.path_params["scan_id"], relative)
+            return json_error(404, f"{name}: no such file of a scan")
+        path = console.file(request.path_params["scan_id"], relative)
         if path is None:
-            return _error(404, f"{name}: not found")
+            return json_error(404, f"{name}: not found")
         return FileResponse(path, headers={"cache-control": "private, max-age=3600"})
 
     async def page_dzi(request: Request) -> Response:
-        master = _scan_path(console, request.path_params["scan_id"], "data/restored.tif")
+        master = console.file(request.path_params["scan_id"], "data/restored.tif")
         if master is None:
-            return _error(404, "no restored page")
+            return json_error(404, "no restored page")
         width, height = await asyncio.to_thread(console.tiles.size, master)
         return Response(dzi_descriptor(width, height), media_type="application/xml")
 
     async def page_tile(request: Request) -> Response:
-        master = _scan_path(console, request.path_params["scan_id"], "data/restored.tif")
+        master = console.file(request.path_params["scan_id"], "data/restored.tif")
         if master is None:
-            return _error(404, "no restored page")
+            return json_error(404, "no restored page")
         p = request.path_params
         jpeg = await asyncio.to_thread(console.tiles.tile, master, p["level"], p["col"],
                                        p["row"])
         if jpeg is None:
-            return _error(404, "no such tile")
+            return json_error(404, "no such tile")
         return Response(jpeg, media_type="image/jpeg",
                         headers={"cache-control": "private, max-age=3600"})
 
     async def camera_stream(request: Request) -> Response:
         camera = request.path_params["camera"]
         if camera not in CAMERAS:
-            return _error(404, f"{camera}: no such camera (left, right)")
+            return json_error(404, f"{camera}: no such camera (left, right)")
 
         async def frames() -> AsyncIterator[bytes]:
             with console.frames.watching():
@@ -280,17 +243,17 @@ def build_app(console: Console) -> Starlette:
     async def camera_frame(request: Request) -> Response:
         camera = request.path_params["camera"]
         if camera not in CAMERAS:
-            return _error(404, f"{camera}: no such camera (left, right)")
+            return json_error(404, f"{camera}: no such camera (left, right)")
         with console.frames.watching():
             newer = await asyncio.to_thread(console.frames.wait_newer, camera, 0, 6.0)
         if newer is None:
-            return _error(503, f"no frame from the {camera} camera (is the station running?)")
+            return json_error(503, f"no frame from the {camera} camera (is the station running?)")
         return Response(newer[1], media_type="image/jpeg", headers={"cache-control": "no-store"})
 
     async def still(request: Request) -> Response:
         jpeg = await asyncio.to_thread(latest_still_jpeg, console.home)
         if jpeg is None:
-            return _error(404, "no still image yet: the last scan's still is shown here")
+            return json_error(404, "no still image yet: the last scan's still is shown here")
         return Response(jpeg, media_type="image/jpeg", headers={"cache-control": "no-store"})
 
     async def calibration(request: Request) -> Response:
@@ -298,7 +261,7 @@ def build_app(console: Console) -> Starlette:
             return JSONResponse(await asyncio.to_thread(calibration_summary,
                                                         console.calibration))
         except (InputError, OSError) as exc:
-            return _error(404, f"no calibration to show: {exc}")
+            return json_error(404, f"no calibration to show: {exc}")
 
     async def calibration_check(request: Request) -> Response:
         return JSONResponse(await asyncio.to_thread(check_calibration, console.calibration,
@@ -356,9 +319,9 @@ async def _json_body(request: Request) -> dict[str, Any] | Response:
     try:
         body = await request.json()
     except (ValueError, UnicodeDecodeError):
-        return _error(400, "the request's body is not JSON")
+        return json_error(400, "the request's body is not JSON")
     if not isinstance(body, dict):
-        return _error(400, "the request's body is not a JSON object")
+        return json_error(400, "the request's body is not a JSON object")
     return body
 
 
@@ -388,58 +351,3 @@ def _ask_orchestrator(home: StationHome, fields: dict[str, str | None]) -> str:
                        "console-web", timeout_s=5.0, retries=1) as client:
         reply = client.call("scan", request=uuid.uuid4().hex, **fields)[0]
     return str(reply.result["scan_id"])
-
-
-def _scan(console: Console, scan_id: str) -> dict[str, Any] | None:
-    if not valid_scan_id(scan_id):
-        return None
-    return next((s for s in console.watch.scans if s["scan_id"] == scan_id), None)
-
-
-def _bag(console: Console, scan: dict[str, Any]) -> Path | None:
-    """The scan's bag folder, which must be inside the watch folder."""
-    if not scan.get("bag"):
-        return None
-    try:
-        return inside(console.watch_folder, Path(scan["bag"]).name)
-    except OutsideError:
-        return None
-
-
-def _scan_path(console: Console, scan_id: str, relative: str) -> Path | None:
-    scan = _scan(console, scan_id)
-    bag = None if scan is None else _bag(console, scan)
-    if bag is None:
-        return None
-    try:
-        return inside(bag, relative)
-    except OutsideError:
-        return None
-
-
-def _exists(bag: Path, relative: str) -> bool:
-    try:
-        return inside(bag, relative).is_file()
-    except OutsideError:
-        return False
-
-
-def latest_still_jpeg(home: StationHome) -> bytes | None:
-    """The still image of the newest scan bundle, at most STILL_PREVIEW_PX wide, as JPEG."""
-    bundles = home.root / "bundles"
-    if not bundles.is_dir():
-        return None
-    stills = sorted((p for p in bundles.glob("*/still.*") if p.suffix.lower() in
-                     (".png", ".jpg", ".jpeg", ".tif", ".tiff")),
-                    key=lambda p: p.stat().st_mtime)
-    for path in reversed(stills):
-        image = cv2.imread(str(path), cv2.IMREAD_COLOR)
-        if image is None:
-            continue
-        scale = min(1.0, STILL_PREVIEW_PX / image.shape[1])
-        if scale < 1.0:
-            image = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
-        ok, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 85])
-        if ok:
-            return encoded.tobytes()
-    return None
