@@ -11,10 +11,12 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from processing.errors import StationError
+
 SCAN_ID = re.compile(r"^[0-9]{8}T[0-9]{6}-[0-9a-f]{8}(-r[0-9]{1,4})?$")
 
 
-class OutsideError(LookupError):
+class OutsideError(StationError, LookupError):
     """A path that leads outside the folder it must stay in (or does not exist)."""
 
 
