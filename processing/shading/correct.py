@@ -230,10 +230,13 @@ def correct_shading(
             fitted.reach_px, pitch_mm, options)
         line, line_bleed = matching | gaps, bleed | gap_bleed
         # the model's step goes onto the found edges, their continuation and any RGB edge on
-        # that continuation (a content edge along the fold: its step is the fold's and the
-        # content's, so it never matches the model, but it is where the fold runs)
-        log_shading = fitted.on_image((near | gaps | (edges & continued)) & ~line_bleed,
-                                      orientation)
+        # that continuation that runs along it (a content edge along the fold: its step is the
+        # fold's and the content's, so it never matches the model, but it is where the fold
+        # runs; an edge crossing the fold is not)
+        along_fold = edges & continued
+        along_fold &= ~bleed_pixels(image, along_fold, orientation, options.bleed_angle_deg,
+                                    0.0)
+        log_shading = fitted.on_image((near | gaps | along_fold) & ~line_bleed, orientation)
         log_shading[~mask] = 0.0
         modelled = dilate(line, options.zero_radius_px) & mask
         corrected = _corrected(image, yuv, log_y, mask, log_shading,
