@@ -53,7 +53,8 @@ Three parts (targets in brackets):
   surface (RMS of the inliers, median, 95th percentile; mm) [RMS 0.03 mm; the paper's rig: 0.5
   mm], the share of outliers farther than 2 mm [0.1 %], the point count [300,000 for the page],
   and the coverage, the share of the page seen by both video cameras that has a point within 1
-  mm [99 %].
+  mm [99 %]. The steep spine-side curl and the curl are also swept at the station's own 640
+  stripes (0.44 mm apart, what `station scan` sweeps) with the default fit.
 - **speed**: stereo pairs per second for one 640x480 pair (stripe detection in both images,
   matching and triangulation, frames in memory) on one core [300 pairs/s].
 
@@ -64,6 +65,8 @@ Gaussian is as accurate as the 3-point fit and slower; centre of mass is the lea
 (`station reconstruct --peak` selects the fit)."""
 SCENES = ("checker-curl", "checker-spine-curl", "checker-folds", "checker-bumpy")
 STRIPES = 900  # about 0.33 mm between stripes on the page (30 s of frames at 30 fps)
+STATION_STRIPES = 640  # what the station sweeps ([sweep] stripes' default)
+STATION_SCENES = ("checker-spine-curl", "checker-curl")
 PROFILE_SIGMAS_PX = (0.6, 0.9, 1.4)
 PROFILE_NOISE_DN = (0.0, 1.0, 3.0)
 PROFILE_PEAK_DN = 100.0
@@ -186,7 +189,8 @@ def speed_rows(scene_name: str = "checker-curl") -> list[dict[str, object]]:
 
 def run() -> list[dict[str, object]]:
     """All rows: profiles, sweeps, speed."""
-    return peak_fit_rows() + sweep_rows() + speed_rows()
+    return (peak_fit_rows() + sweep_rows()
+            + sweep_rows(STATION_SCENES, STATION_STRIPES, ("gauss3",)) + speed_rows())
 
 
 if __name__ == "__main__":
