@@ -215,3 +215,20 @@ def test_any_script_comes_through_the_scan_form_unchanged() -> None:
     assert problem is None
     assert fields["title"] == text and fields["rights"] == "© 公有領域"
     assert fields["operator"] is None
+
+
+def test_the_page_lists_the_newest_scans_and_still_opens_an_older_one(home) -> None:
+    from station.console.web.scan_files import find_scan
+    from station.console.web.station_watch import scan_list
+
+    ids = []
+    for title in ("first", "second", "third"):
+        with JobQueue(home.queue) as queue:
+            ids.append(queue.new_scan(title))
+        time.sleep(0.01)
+    shown = scan_list(home, limit=2)
+    assert [s["title"] for s in shown] == ["third", "second"]
+    older = find_scan(shown, home.queue, ids[0])
+    assert older is not None and older["title"] == "first"
+    assert find_scan(shown, home.queue, "20261214T072849-00000000") is None
+    assert find_scan(shown, home.queue, "../../etc") is None

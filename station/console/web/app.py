@@ -59,7 +59,8 @@ STATIC = Path(__file__).parent / "static"
 TEXT_LIMITS = {"title": 500, "operator": 200, "notes": 5000, "rights": 2000, "batch": 200}
 MJPEG_BOUNDARY = "frame"
 MJPEG_SECONDS = 3600.0  # a camera view ends after this long; the page opens it again
-KEEPALIVE_S = 2.0
+FRAME_POLL_S = 0.05  # how often a camera view looks for a newer frame (without a thread)
+FRAME_WAIT_S = 6.0  # longest wait for a single frame (a lease asked for, the camera read)
 
 
 @dataclass
@@ -84,9 +85,13 @@ class Console:
         simulated rig publishes."""
         return self.config.calibration or self.home.sim_rig.calibration
 
+    def scan(self, scan_id: str) -> dict[str, Any] | None:
+        """The `jobs` entry of ``scan_id``, or None."""
+        return find_scan(self.watch.scans, self.home.queue, scan_id)
+
     def file(self, scan_id: str, relative: str) -> Path | None:
         """``relative`` in the delivered bag of ``scan_id`` (station.console.web.scan_files)."""
-        return scan_file(self.watch_folder, self.watch.scans, scan_id, relative)
+        return scan_file(self.watch_folder, self.scan(scan_id), relative)
 
 
 def _page(console: Console, name: str) -> HTMLResponse:
@@ -172,7 +177,7 @@ def build_app(console: Console) -> Starlette:
         return JSONResponse(result)
 
     async def scan_detail(request: Request) -> Response:
-        scan = find_scan(console.watch.scans, request.path_params["scan_id"])
+        scan = await asyncio.to_thread(console.scan, request.path_params["scan_id"])
         if scan is None:
             return json_error(404, f"{request.path_params['scan_id']}: no such scan")
         detail: dict[str, Any] = {"scan": scan,
@@ -228,9 +233,9 @@ def build_app(console: Console) -> Starlette:
                 while asyncio.get_running_loop().time() - started < MJPEG_SECONDS:
                     if await request.is_disconnected():
                         return
-                    newer = await asyncio.to_thread(console.frames.wait_newer, camera, seen,
-                                                    KEEPALIVE_S)
+                    newer = console.frames.newer_than(camera, seen)
                     if newer is None:
+                        await asyncio.sleep(FRAME_POLL_S)
                         continue
                     seen, jpeg = newer
                     yield (f"--{MJPEG_BOUNDARY}\r\nContent-Type: image/jpeg\r\n"
@@ -245,9 +250,12 @@ def build_app(console: Console) -> Starlette:
         if camera not in CAMERAS:
             return json_error(404, f"{camera}: no such camera (left, right)")
         with console.frames.watching():
-            newer = await asyncio.to_thread(console.frames.wait_newer, camera, 0, 6.0)
-        if newer is None:
-            return json_error(503, f"no frame from the {camera} camera (is the station running?)")
+            deadline = asyncio.get_running_loop().time() + FRAME_WAIT_S
+            while (newer := console.frames.newer_than(camera, 0)) is None:
+                if asyncio.get_running_loop().time() > deadline:
+                    return json_error(503, f"no frame from the {camera} camera (is the "
+                                           "station running?)")
+                await asyncio.sleep(FRAME_POLL_S)
         return Response(newer[1], media_type="image/jpeg", headers={"cache-control": "no-store"})
 
     async def still(request: Request) -> Response:

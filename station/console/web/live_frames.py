@@ -49,7 +49,7 @@ class LiveFrames:
         self.home = home
         self.latest: dict[str, tuple[int, bytes]] = {}  # camera -> (sequence, JPEG)
         self._watchers = 0
-        self._lock = threading.Condition()
+        self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="live-frames", daemon=True)
 
@@ -58,8 +58,6 @@ class LiveFrames:
 
     def stop(self) -> None:
         self._stop.set()
-        with self._lock:
-            self._lock.notify_all()
         self._thread.join(timeout=5.0)
 
     @contextlib.contextmanager
@@ -73,19 +71,11 @@ class LiveFrames:
             with self._lock:
                 self._watchers -= 1
 
-    def wait_newer(self, camera: str, seen: int, timeout_s: float) -> tuple[int, bytes] | None:
-        """The camera's latest frame once it is newer than sequence ``seen``, or None."""
-        deadline = time.monotonic() + timeout_s
+    def newer_than(self, camera: str, seen: int) -> tuple[int, bytes] | None:
+        """The camera's latest frame when it is newer than sequence ``seen``, else None."""
         with self._lock:
-            while not self._stop.is_set():
-                current = self.latest.get(camera)
-                if current is not None and current[0] > seen:
-                    return current
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    return None
-                self._lock.wait(left)
-        return None
+            current = self.latest.get(camera)
+        return current if current is not None and current[0] > seen else None
 
     def _run(self) -> None:
         context = zmq.Context.instance()
@@ -116,7 +106,6 @@ class LiveFrames:
                 jpeg = frame_jpeg(header, buffer)
                 with self._lock:
                     self.latest[header.camera] = (count, jpeg)
-                    self._lock.notify_all()
         finally:
             socket.close()
 

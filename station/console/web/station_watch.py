@@ -27,6 +27,8 @@ from station.runtime.home import StationHome
 from station.runtime.sockets import PeerTimeoutError, StatusMonitor
 
 STATUS_PERIOD_S = 0.5
+SCANS_SHOWN = 200  # the newest scans the page lists (`station jobs` has them all)
+PROGRESS_KEPT = 50  # scans whose latest progress event is kept for a page that opens later
 START_HINT = "start it with `station up` (or `systemctl start station.target`)"
 
 
@@ -98,12 +100,12 @@ def station_status(home: StationHome, ask: Callable[[StationHome], dict[str, Any
     return {"running": True, **status}
 
 
-def scan_list(home: StationHome) -> list[dict[str, Any]]:
-    """`station jobs --json`, newest first."""
+def scan_list(home: StationHome, limit: int = SCANS_SHOWN) -> list[dict[str, Any]]:
+    """`station jobs --json`, newest first, at most ``limit`` of them."""
     if not home.queue.exists():
         return []
     with JobQueue(home.queue) as queue:
-        return [scan.as_json() for scan in reversed(queue.scans())]
+        return [scan.as_json() for scan in reversed(queue.scans())][:limit]
 
 
 class StationWatch:
@@ -147,8 +149,11 @@ class StationWatch:
                 monitor.poll(0.1)
                 for event in monitor.events:
                     if event.name == "progress" and "scan_id" in event.data:
-                        self.progress[event.data["scan_id"]] = {
-                            "source": event.source, **event.data}
+                        scan_id = event.data["scan_id"]
+                        self.progress.pop(scan_id, None)  # the newest last
+                        self.progress[scan_id] = {"source": event.source, **event.data}
+                        while len(self.progress) > PROGRESS_KEPT:
+                            self.progress.pop(next(iter(self.progress)))
                         self.broadcast.send("progress", {"source": event.source, **event.data})
                 monitor.events.clear()
                 if time.monotonic() - last_poll >= self.period_s:
