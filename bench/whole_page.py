@@ -104,7 +104,9 @@ def seam_against_truth(image: np.ndarray, alpha: np.ndarray, ppi: float, scene: 
     corner = (centre_px[0] - 0.5 * truth.shape[1], centre_px[1] - 0.5 * truth.shape[0])
     grey = cv2.cvtColor(rgb.astype(np.float32), cv2.COLOR_RGB2GRAY)
     placed, (x0, y0) = placed_truth(truth, grey, alpha, corner)
-    inner = cv2.erode(alpha.astype(np.uint8), np.ones((9, 9), np.uint8)) > 0
+    # 4 px inside the page's outline, also where the page meets the image's own border
+    inner = cv2.erode(alpha.astype(np.uint8), np.ones((9, 9), np.uint8),
+                      borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
     shading, usable = shading_against_truth(rgb, placed, inner)
     phi = np.radians(sheet.direction_deg)
     origin = x0 * np.cos(phi) + y0 * np.sin(phi)
