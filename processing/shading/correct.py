@@ -22,7 +22,10 @@ I = L R (Eq. 4) is additive:
    leaves where the content is dark or the fold meets the page's edge
    (:mod:`processing.shading.edge_continuation`), wherever the image's step there still matches
    the model's, so a fold's step is removed along its whole length; the model's step is also
-   put onto any RGB edge on that continuation (a content edge running along the fold).
+   put onto any RGB edge on that continuation (a content edge running along the fold). Near
+   the page's outline the step is compared over a short span (the longer one would reach the
+   table), and nothing is zeroed within ``OUTLINE_KEPT_PX`` of the outline, where the table
+   would otherwise bleed into the page at the fold's end.
 4. Poisson reintegration (Sec. 5.2, Eq. 5 and 6) of the gradient of the (model-corrected) log
    luminance, zeroed at the illumination pixels (widened by ``zero_radius_px``), with Dirichlet
    boundary = the (model-corrected) input. With the model, the solution is also held to the
@@ -76,6 +79,7 @@ EDGE_DIRECTION_TOLERANCE_DEG = 2.0
 # Continued edges keep this far (image pixels) inside the page: at its outline the page's own
 # edge against the table crosses the fold, and zeroing there lets the table bleed into the page.
 PAGE_EDGE_MARGIN_PX = 1
+OUTLINE_KEPT_PX = 2  # the page's pixels this close to its outline keep their gradient
 
 
 @dataclass(frozen=True)
@@ -225,8 +229,7 @@ def correct_shading(
             near, log_y, log_shading, crease_orientation, STEP_HALF_SPAN_PX,
             options.step_tolerance, options.min_step)
         continued, gaps, gap_bleed, orientation = _edge_gaps(
-            image, log_y, matching, _inside(mask, PAGE_EDGE_MARGIN_PX) & ~candidates, log_shading,
-            crease_orientation,
+            image, log_y, matching, mask, candidates, log_shading, crease_orientation,
             fitted.reach_px, pitch_mm, options)
         line, line_bleed = matching | gaps, bleed | gap_bleed
         # the model's step goes onto the found edges, their continuation and any RGB edge on
@@ -238,7 +241,9 @@ def correct_shading(
                                     0.0)
         log_shading = fitted.on_image((near | gaps | along_fold) & ~line_bleed, orientation)
         log_shading[~mask] = 0.0
-        modelled = dilate(line, options.zero_radius_px) & mask
+        # no gradient is zeroed at the page's outline: the table would bleed into the page
+        # where the fold meets it (the model has taken the fold's step out there already)
+        modelled = dilate(line, options.zero_radius_px) & _inside(mask, OUTLINE_KEPT_PX)
         corrected = _corrected(image, yuv, log_y, mask, log_shading,
                                modelled & ~line_bleed if options.edges else nothing,
                                line_bleed & modelled if options.edges else nothing,
@@ -264,21 +269,30 @@ def correct_shading(
     return _unchanged(image, notes, review)
 
 
-def _edge_gaps(image: np.ndarray, log_y: np.ndarray, matching: np.ndarray,
-               region: np.ndarray, log_shading: np.ndarray, crease_orientation: np.ndarray,
-               reach_px: float, pitch_mm: float, options: ShadingOptions
+def _edge_gaps(image: np.ndarray, log_y: np.ndarray, matching: np.ndarray, page: np.ndarray,
+               candidates: np.ndarray, log_shading: np.ndarray,
+               crease_orientation: np.ndarray, reach_px: float, pitch_mm: float,
+               options: ShadingOptions
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The illumination edges confirmed by the model (``matching``) continued through their
-    gaps within ``region`` (:mod:`processing.shading.edge_continuation`): the whole
-    continuation (where the fold runs on), the part of it where the image's step across
-    ``reach_px`` matches the model's (:func:`matching_modelled_step`); the bleed pixels
+    gaps (:mod:`processing.shading.edge_continuation`) on the ``page`` (at least
+    PAGE_EDGE_MARGIN_PX inside it) but off the ``candidates`` (the RGB edges near creases):
+    the whole continuation (where the fold runs on), the part of it where the image's step
+    across ``reach_px`` matches the model's (:func:`matching_modelled_step`); the bleed pixels
     (Sec. 5.3) around that part; and the crease orientation with the continued pixels'
     own."""
+    region = _inside(page, PAGE_EDGE_MARGIN_PX) & ~candidates
     continued, orientation = continued_edges(matching, region, crease_orientation,
                                              MAX_EDGE_GAP_MM / pitch_mm,
                                              EDGE_DIRECTION_TOLERANCE_DEG)
-    gaps = matching_modelled_step(continued, log_y, log_shading, orientation, reach_px,
-                                  options.step_tolerance, options.min_step)
+    # near the page's edge the step is compared over STEP_HALF_SPAN_PX, so that neither
+    # side's sample falls off the page (where the fold meets the outline at an acute angle)
+    to_outline = cv2.distanceTransform(page.astype(np.uint8), cv2.DIST_L2, 3)
+    at_outline = to_outline <= reach_px + 1.0
+    gaps = matching_modelled_step(continued & ~at_outline, log_y, log_shading, orientation,
+                                  reach_px, options.step_tolerance, options.min_step)
+    gaps |= matching_modelled_step(continued & at_outline, log_y, log_shading, orientation,
+                                   STEP_HALF_SPAN_PX, options.step_tolerance, options.min_step)
     gap_bleed = np.zeros_like(gaps)
     if options.bleed:
         gap_bleed = bleed_pixels(image, dilate(gaps, options.zero_radius_px) & region,
