@@ -232,3 +232,13 @@ def test_the_page_lists_the_newest_scans_and_still_opens_an_older_one(home) -> N
     assert older is not None and older["title"] == "first"
     assert find_scan(shown, home.queue, "20261214T072849-00000000") is None
     assert find_scan(shown, home.queue, "../../etc") is None
+
+
+def test_a_body_too_large_or_not_json_is_refused_without_reading_it_all(home) -> None:
+    with client_for(home) as client:
+        token = {"x-station-token": page_token(client)}
+        big = client.post("/api/scans", content=b"{" + b" " * (200 * 1024) + b"}",
+                          headers={**token, "content-type": "application/json"})
+        assert big.status_code == 413
+        assert client.post("/api/scans", content=b"\xff\xfe", headers=token).status_code == 400
+        assert client.post("/api/scans", json=["a list"], headers=token).status_code == 400

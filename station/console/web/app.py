@@ -56,6 +56,7 @@ from station.runtime.sd_notify import Watchdog, ready
 from station.runtime.sockets import PeerTimeoutError, RemoteError, RequestClient
 
 STATIC = Path(__file__).parent / "static"
+MAX_BODY_BYTES = 64 * 1024  # the scan form's fields together are far smaller
 TEXT_LIMITS = {"title": 500, "operator": 200, "notes": 5000, "rights": 2000, "batch": 200}
 MJPEG_BOUNDARY = "frame"
 MJPEG_SECONDS = 3600.0  # a camera view ends after this long; the page opens it again
@@ -324,8 +325,14 @@ async def _watchdog_beats() -> None:
 
 
 async def _json_body(request: Request) -> dict[str, Any] | Response:
+    """The request's JSON object, read up to MAX_BODY_BYTES; else the error to answer."""
+    received = bytearray()
+    async for chunk in request.stream():
+        received += chunk
+        if len(received) > MAX_BODY_BYTES:
+            return json_error(413, f"the request's body is larger than {MAX_BODY_BYTES} bytes")
     try:
-        body = await request.json()
+        body = json.loads(received)
     except (ValueError, UnicodeDecodeError):
         return json_error(400, "the request's body is not JSON")
     if not isinstance(body, dict):
