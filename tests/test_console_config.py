@@ -35,18 +35,23 @@ def test_the_console_listens_on_the_loopback_interface_by_default(tmp_path, caps
 
 
 @pytest.mark.parametrize("bind", ["0.0.0.0", "192.168.1.20", "::"])
-def test_beyond_the_loopback_interface_the_console_needs_a_token_or_tls(tmp_path, capsys,
-                                                                         bind) -> None:
+def test_beyond_the_loopback_interface_the_console_needs_a_token(tmp_path, capsys,
+                                                                  bind) -> None:
+    """TLS alone encrypts but does not tell who connects: anyone on the network could start
+    a sweep, which switches the laser on. A token is required; TLS may be added to it."""
     status, out = check(config_with(tmp_path, f'bind = "{bind}"'), capsys)
     assert status == 2
     assert "station.toml" in out and "console.bind" in out and "token" in out and "tls" in out
     assert len(out.splitlines()) == 1
-    status, _ = check(config_with(tmp_path, f'bind = "{bind}"\ntoken = "{TOKEN}"'), capsys)
-    assert status == 0
     (tmp_path / "cert.pem").write_text("certificate")
     (tmp_path / "key.pem").write_text("key")
-    status, _ = check(config_with(tmp_path, f'bind = "{bind}"\ntls_cert = "cert.pem"\n'
-                                            'tls_key = "key.pem"'), capsys)
+    tls = 'tls_cert = "cert.pem"\ntls_key = "key.pem"'
+    status, out = check(config_with(tmp_path, f'bind = "{bind}"\n{tls}'), capsys)
+    assert status == 2 and "TLS alone" in out
+    status, _ = check(config_with(tmp_path, f'bind = "{bind}"\ntoken = "{TOKEN}"'), capsys)
+    assert status == 0
+    status, _ = check(config_with(tmp_path, f'bind = "{bind}"\ntoken = "{TOKEN}"\n{tls}'),
+                      capsys)
     assert status == 0
 
 

@@ -114,15 +114,20 @@ def test_with_a_configured_token_everything_needs_a_login(home) -> None:
         assert TOKEN not in client.get("/login").text
         assert client.post("/api/login", json={"token": "wrong-token-wrong"}).status_code == 403
         login = client.post("/api/login", json={"token": TOKEN})
-        assert login.status_code == 200
+        assert login.status_code == 200 and TOKEN not in login.text
         cookie = login.headers["set-cookie"].lower()
         assert "httponly" in cookie and "samesite=strict" in cookie
         assert client.get("/api/status").status_code == 200
         assert TOKEN not in client.get("/").text  # the page does not carry it
         assert client.post("/api/scans", json={"title": "t"}).status_code == 403
-        started = client.post("/api/scans", json={"title": "t"},
-                              headers={"x-station-token": TOKEN})
-        assert started.status_code == 503  # allowed; no station runs
+        for token in (TOKEN, page_token(client)):  # a script's, the page's own
+            started = client.post("/api/scans", json={"title": "t"},
+                                  headers={"x-station-token": token})
+            assert started.status_code == 503  # allowed; no station runs
+        other = client_for(home, bind="0.0.0.0", token=TOKEN)
+        with other:  # another session's page token is not this one's
+            other.post("/api/login", json={"token": TOKEN})
+            assert page_token(other) != page_token(client)
 
 
 def test_a_delivered_scan_shows_its_report_previews_and_page_tiles(home) -> None:
@@ -242,3 +247,27 @@ def test_a_body_too_large_or_not_json_is_refused_without_reading_it_all(home) ->
         assert big.status_code == 413
         assert client.post("/api/scans", content=b"\xff\xfe", headers=token).status_code == 400
         assert client.post("/api/scans", json=["a list"], headers=token).status_code == 400
+
+
+def test_another_sites_page_reads_nothing_and_answers_say_so(home) -> None:
+    with client_for(home) as client:
+        embedded = client.get("/api/cameras/left.jpg", headers={"sec-fetch-site": "cross-site"})
+        assert embedded.status_code == 403
+        answer = client.get("/api/status", headers={"sec-fetch-site": "same-origin"})
+        assert answer.status_code == 200
+        assert answer.headers["cross-origin-resource-policy"] == "same-origin"
+        assert answer.headers["x-content-type-options"] == "nosniff"
+
+
+def test_deep_json_a_huge_tile_level_and_a_newline_in_a_scan_id_are_plain_errors(home) -> None:
+    scan_id, _ = delivered_scan(home)
+    with client_for(home) as client:
+        wait_for_scan(client, scan_id)
+        deep = client.post("/api/login", content=b"[" * 60_000)
+        assert deep.status_code == 400
+        for level in ("1100", "5000", "12345678901234567890"):
+            tile = client.get(f"/api/scans/{scan_id}/page_files/{level}/0_0.jpg")
+            assert tile.status_code == 404, level
+        assert client.get(f"/api/scans/{scan_id}%0A").status_code == 404
+        assert client.post(f"/api/scans/{scan_id}%0A/cancel",
+                           headers={"x-station-token": page_token(client)}).status_code == 404

@@ -192,7 +192,7 @@ def is_loopback(address: str) -> bool:
 
 class ConsoleConfig(_Section):
     """The operator's web console (`station console --web`). Beyond the loopback interface it
-    must be protected: by a token (``token`` or ``token_file``), or by TLS."""
+    needs a token (``token`` or ``token_file``); TLS (``tls_cert``, ``tls_key``) encrypts it."""
 
     bind: str = "127.0.0.1"  # an IP address, or localhost
     port: int = Field(8080, ge=0, le=65535)
@@ -214,11 +214,12 @@ class ConsoleConfig(_Section):
             raise ValueError("console.token_file: give the token or its file, not both")
         if (self.tls_cert is None) != (self.tls_key is None):
             raise ValueError("console.tls_key: tls_cert and tls_key go together")
-        if not is_loopback(self.bind) and self.token is None and self.token_file is None \
-                and self.tls_cert is None:
+        if not is_loopback(self.bind) and self.token is None and self.token_file is None:
             raise ValueError(f"console.bind: {self.bind} is beyond the loopback interface, "
-                             "where anyone on the network could reach the console: set "
-                             "console.token (or token_file), or console.tls_cert and tls_key")
+                             "where anyone on the network could reach the console (and start "
+                             "a sweep, which switches the laser on): set console.token (or "
+                             "token_file); tls_cert and tls_key also encrypt it, but TLS alone "
+                             "does not tell who connects")
         return self
 
     def secret_token(self) -> str | None:

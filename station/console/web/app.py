@@ -95,8 +95,10 @@ class Console:
         return scan_file(self.watch_folder, self.scan(scan_id), relative)
 
 
-def _page(console: Console, name: str) -> HTMLResponse:
-    token = "" if console.guard.needs_login else console.guard.page_token
+def _page(console: Console, name: str, request: Request) -> HTMLResponse:
+    guard = console.guard
+    token = guard.page_token_for(request.cookies.get(SESSION_COOKIE)) \
+        if guard.logged_in(request.cookies.get(SESSION_COOKIE)) else ""
     html = (STATIC / name).read_text(encoding="utf-8").replace("{{TOKEN}}", token)
     return HTMLResponse(html, headers={"cache-control": "no-store",
                                        "content-security-policy": CSP})
@@ -112,10 +114,10 @@ def build_app(console: Console) -> Starlette:
     the application's lifespan)."""
 
     async def index(request: Request) -> Response:
-        return _page(console, "index.html")
+        return _page(console, "index.html", request)
 
     async def login_page(request: Request) -> Response:
-        return _page(console, "login.html")
+        return _page(console, "login.html", request)
 
     async def login(request: Request) -> Response:
         body = await _json_body(request)
@@ -124,7 +126,7 @@ def build_app(console: Console) -> Starlette:
         session = console.guard.login(body.get("token"))
         if session is None:
             return json_error(403, "wrong token")
-        response = JSONResponse({"ok": True, "token": console.guard.token})
+        response = JSONResponse({"ok": True})
         response.set_cookie(SESSION_COOKIE, session, httponly=True, samesite="strict",
                             secure=console.guard.tls, path="/")
         return response
@@ -333,7 +335,7 @@ async def _json_body(request: Request) -> dict[str, Any] | Response:
             return json_error(413, f"the request's body is larger than {MAX_BODY_BYTES} bytes")
     try:
         body = json.loads(received)
-    except (ValueError, UnicodeDecodeError):
+    except (ValueError, UnicodeDecodeError, RecursionError):
         return json_error(400, "the request's body is not JSON")
     if not isinstance(body, dict):
         return json_error(400, "the request's body is not a JSON object")

@@ -5,9 +5,13 @@ from __future__ import annotations
 
 from starlette.requests import Request
 from starlette.responses import JSONResponse, PlainTextResponse, Response
-from starlette.types import ASGIApp, Receive, Scope, Send
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from station.console.web.security import SESSION_COOKIE, TOKEN_HEADER, Guard
+
+# Every answer: not to be embedded by another site, nor read as another type than it says.
+GUARD_HEADERS = [(b"cross-origin-resource-policy", b"same-origin"),
+                 (b"x-content-type-options", b"nosniff")]
 
 
 def json_error(status: int, message: str) -> JSONResponse:
@@ -33,13 +37,23 @@ class GuardMiddleware:
         if refusal is not None:
             await refusal(scope, receive, send)
             return
-        await self.app(scope, receive, send)
+
+        async def send_guarded(message: Message) -> None:
+            if message["type"] == "http.response.start":
+                message.setdefault("headers", [])
+                message["headers"] = [*message["headers"], *GUARD_HEADERS]
+            await send(message)
+
+        await self.app(scope, receive, send_guarded)
 
     def _refusal(self, request: Request) -> Response | None:
         guard = self.guard
         host = request.headers.get("host", "")
         if not guard.host_allowed(host):
             return PlainTextResponse(f"host {host!r} is not this console's", status_code=421)
+        if request.headers.get("sec-fetch-site") == "cross-site":
+            # another site's page (an <img> or <script> of it) reads nothing here either
+            return json_error(403, "cross-site request refused")
         path = request.url.path
         if not any(path == p or path.startswith(p) for p in self.OPEN_PATHS) and \
                 not guard.logged_in(request.cookies.get(SESSION_COOKIE)):
@@ -50,6 +64,6 @@ class GuardMiddleware:
             if not guard.origin_allowed(request.headers.get("origin"), request.url.scheme, host):
                 return json_error(403, "cross-site request refused")
             if path != "/api/login" and not guard.token_matches(
-                    request.headers.get(TOKEN_HEADER)):
+                    request.headers.get(TOKEN_HEADER), request.cookies.get(SESSION_COOKIE)):
                 return json_error(403, f"the {TOKEN_HEADER} header is missing or wrong")
         return None

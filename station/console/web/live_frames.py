@@ -12,6 +12,7 @@ page as the camera sees it.
 from __future__ import annotations
 
 import contextlib
+import logging
 import threading
 import time
 
@@ -23,6 +24,7 @@ from station.runtime.home import StationHome
 from station.runtime.messages import FrameHeader
 from station.runtime.sockets import PeerTimeoutError, RemoteError, RequestClient, receive
 
+log = logging.getLogger(__name__)
 CAMERAS = ("left", "right")
 LEASE_S = 5.0  # how long a driver keeps previewing after the last request
 RENEW_S = 2.0
@@ -103,7 +105,11 @@ class LiveFrames:
                 if buffer is None:
                     continue
                 count += 1
-                jpeg = frame_jpeg(header, buffer)
+                try:
+                    jpeg = frame_jpeg(header, buffer)
+                except (ValueError, cv2.error) as exc:  # one bad frame: the views go on
+                    log.warning("preview frame of %s dropped: %s", header.camera, exc)
+                    continue
                 with self._lock:
                     self.latest[header.camera] = (count, jpeg)
         finally:

@@ -43,9 +43,9 @@ def tile_box(width: int, height: int, level: int, col: int, row: int
              ) -> tuple[int, int, int, int] | None:
     """(x0, y0, x1, y1) of tile (col, row) of ``level`` in that level's pixels, overlap
     included; None for a tile outside the level."""
-    lw, lh = level_size(width, height, level)
     if not 0 <= level <= max_level(width, height) or col < 0 or row < 0:
         return None
+    lw, lh = level_size(width, height, level)
     x, y = col * TILE, row * TILE
     if x >= lw or y >= lh:
         return None
@@ -100,12 +100,20 @@ class PageTiles:
     def __init__(self) -> None:
         self._pages: OrderedDict[Path, _Pyramid] = OrderedDict()
         self._lock = threading.Lock()
+        self._loading = threading.Lock()  # a master is read once, however many tiles ask
 
     def _pyramid(self, master: Path) -> _Pyramid:
+        with self._loading:
+            return self._cached(master) or self._load(master)
+
+    def _cached(self, master: Path) -> _Pyramid | None:
         with self._lock:
             if master in self._pages:
                 self._pages.move_to_end(master)
                 return self._pages[master]
+        return None
+
+    def _load(self, master: Path) -> _Pyramid:
         with tifffile.TiffFile(master) as tiff:
             page = tiff.pages[0]
             full = display_rgb8(page.asarray())

@@ -35,4 +35,4 @@ def inside(root: Path, relative: str | Path) -> Path:
 
 def valid_scan_id(scan_id: str) -> bool:
     """Whether ``scan_id`` has the form of a scan id (docs/formats.md, "Running station")."""
-    return bool(SCAN_ID.match(scan_id))
+    return bool(SCAN_ID.fullmatch(scan_id))

@@ -10,12 +10,14 @@ console's own page.
   never answers.
 - With a token in the configuration, every request but the login page and its assets also needs
   the session cookie that ``POST /api/login`` with that token gives (HttpOnly, SameSite=Strict,
-  Secure under TLS). Without one (the default, on loopback only), the page itself carries a
-  token made afresh at every start.
+  Secure under TLS), and the page carries a token derived from its session, never the
+  configured one. Without one (the default, on loopback only), the page carries a token made
+  afresh at every start.
 """
 
 from __future__ import annotations
 
+import hashlib
 import hmac
 import ipaddress
 import secrets
@@ -49,10 +51,14 @@ class Guard:
     def needs_login(self) -> bool:
         return self.configured_token is not None
 
-    @property
-    def token(self) -> str:
-        """What a state-changing request must carry: the configured token, else the page's."""
-        return self.configured_token or self.page_token
+    def page_token_for(self, session: str | None) -> str:
+        """The token the page carries for its state-changing requests: made at the start, or
+        with a configured token, one derived from the page's session (so the page never holds
+        the configured token itself)."""
+        if not self.needs_login:
+            return self.page_token
+        return hmac.new(self.page_token.encode(), (session or "").encode(),
+                        hashlib.sha256).hexdigest()
 
     def host_allowed(self, host_header: str) -> bool:
         name = host_name(host_header)
@@ -61,9 +67,14 @@ class Guard:
         # literal cannot be rebound to another site as a name can
         return name in allowed or (self.bind in ("0.0.0.0", "::") and _is_ip(name))
 
-    def token_matches(self, presented: str | None) -> bool:
-        return presented is not None and hmac.compare_digest(presented.encode(),
-                                                             self.token.encode())
+    def token_matches(self, presented: str | None, session: str | None) -> bool:
+        """Whether a state-changing request carries the page's token for its session, or
+        the configured token itself (a script's)."""
+        if presented is None:
+            return False
+        wanted = [self.page_token_for(session), *([self.configured_token]
+                                                  if self.configured_token else [])]
+        return any(hmac.compare_digest(presented.encode(), w.encode()) for w in wanted)
 
     def origin_allowed(self, origin: str | None, scheme: str, host_header: str) -> bool:
         """A request without ``Origin`` (not from a browser's page) passes; one with it must

@@ -3,8 +3,7 @@
 import { showMesh } from "/static/mesh_view.js";
 
 const $ = (id) => document.getElementById(id);
-const token = document.querySelector('meta[name="station-token"]').content
-  || sessionStorage.getItem("station-token") || "";
+const token = document.querySelector('meta[name="station-token"]').content;
 const FINAL = ["delivered", "failed", "cancelled"];
 let status = null;
 let scans = [];

@@ -1,5 +1,5 @@
-// The console's login: the configured token buys a session cookie; the token is kept for
-// this tab only (sessionStorage) to sign the requests that change state.
+// The console's login: the configured token buys a session cookie (the page then carries a
+// token of its own, derived from the session, for the requests that change state).
 const form = document.getElementById("login-form");
 form.addEventListener("submit", async (event) => {
   event.preventDefault();
@@ -9,7 +9,6 @@ form.addEventListener("submit", async (event) => {
     body: JSON.stringify({token}),
   });
   if (reply.ok) {
-    sessionStorage.setItem("station-token", token);
     location.href = "/";
   } else {
     document.getElementById("login-message").textContent = (await reply.json()).error;
