@@ -20,6 +20,7 @@ import cv2
 import numpy as np
 import zmq
 
+from station.console.web.background import BackgroundLoop
 from station.runtime.home import StationHome
 from station.runtime.messages import FrameHeader
 from station.runtime.sockets import PeerTimeoutError, RemoteError, RequestClient, receive
@@ -43,24 +44,18 @@ def frame_jpeg(header: FrameHeader, buffer: memoryview) -> bytes:
     return encoded.tobytes()
 
 
-class LiveFrames:
+class LiveFrames(BackgroundLoop):
     """The latest preview JPEG of each video camera, and the leases that keep them coming
     while someone watches (``watching``)."""
 
+    name = "live-frames"
+
     def __init__(self, home: StationHome):
+        super().__init__()
         self.home = home
         self.latest: dict[str, tuple[int, bytes]] = {}  # camera -> (sequence, JPEG)
         self._watchers = 0
         self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="live-frames", daemon=True)
-
-    def start(self) -> None:
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5.0)
 
     @contextlib.contextmanager
     def watching(self):

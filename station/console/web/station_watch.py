@@ -21,6 +21,7 @@ import zmq
 
 from processing.errors import InputError
 from station.console.client import run_status
+from station.console.web.background import BackgroundLoop
 from station.daemon.job_queue import JobQueue
 from station.daemon.supervisor import pid_file
 from station.runtime.home import StationHome
@@ -108,27 +109,21 @@ def scan_list(home: StationHome, limit: int = SCANS_SHOWN) -> list[dict[str, Any
         return [scan.as_json() for scan in reversed(queue.scans())][:limit]
 
 
-class StationWatch:
+class StationWatch(BackgroundLoop):
     """The thread behind the page (module docstring): ``status`` and ``scans`` are the latest
     snapshots; changes and progress events go to ``broadcast``."""
 
+    name = "station-watch"
+
     def __init__(self, home: StationHome, broadcast: Broadcast,
                  period_s: float = STATUS_PERIOD_S):
+        super().__init__()
         self.home = home
         self.broadcast = broadcast
         self.period_s = period_s
         self.status: dict[str, Any] = stopped_status(home, "not asked yet")
         self.scans: list[dict[str, Any]] = []
         self.progress: dict[str, dict[str, Any]] = {}  # scan id -> its latest progress event
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="station-watch", daemon=True)
-
-    def start(self) -> None:
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5.0)
 
     def _status_sources(self) -> list[str]:
         workers = sorted(path.stem for path in self.home.run.glob("worker-*.status"))
