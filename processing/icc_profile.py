@@ -110,16 +110,22 @@ def icc_profile(name: str = "sRGB") -> bytes:
     return header + struct.pack(">I", len(tags)) + b"".join(entries) + body
 
 
+def _converted(image: np.ndarray, source: str, target: str) -> np.ndarray:
+    """``image`` (H, W, 3) in [0, 1] encoded in colour-science's space ``source`` re-encoded
+    in ``target`` (Bradford adaptation), clipped to [0, 1] (float32)."""
+    converted = colour_science().RGB_to_RGB(
+        np.asarray(image, np.float64), source, target, chromatic_adaptation_transform=
+        "Bradford", apply_cctf_decoding=True, apply_cctf_encoding=True)
+    return np.clip(converted, 0.0, 1.0).astype(np.float32)
+
+
 def from_srgb(image: np.ndarray, name: str) -> np.ndarray:
     """An sRGB-encoded image (H, W, 3) in [0, 1] in the space ``name``, encoded, clipped to
     [0, 1] (float32); the image itself for sRGB."""
     if name == "sRGB":
         return image
     _space(name)
-    converted = colour_science().RGB_to_RGB(
-        np.asarray(image, np.float64), "sRGB", SPACES[name], chromatic_adaptation_transform=
-        "Bradford", apply_cctf_decoding=True, apply_cctf_encoding=True)
-    return np.clip(converted, 0.0, 1.0).astype(np.float32)
+    return _converted(image, "sRGB", SPACES[name])
 
 
 def to_srgb(image: np.ndarray, name: str) -> np.ndarray:
@@ -128,10 +134,7 @@ def to_srgb(image: np.ndarray, name: str) -> np.ndarray:
     if name == "sRGB":
         return image
     _space(name)
-    converted = colour_science().RGB_to_RGB(
-        np.asarray(image, np.float64), SPACES[name], "sRGB", chromatic_adaptation_transform=
-        "Bradford", apply_cctf_decoding=True, apply_cctf_encoding=True)
-    return np.clip(converted, 0.0, 1.0).astype(np.float32)
+    return _converted(image, SPACES[name], "sRGB")
 
 
 def space_of_profile(profile: bytes | None) -> str:
