@@ -271,3 +271,21 @@ def test_deep_json_a_huge_tile_level_and_a_newline_in_a_scan_id_are_plain_errors
         assert client.get(f"/api/scans/{scan_id}%0A").status_code == 404
         assert client.post(f"/api/scans/{scan_id}%0A/cancel",
                            headers={"x-station-token": page_token(client)}).status_code == 404
+
+
+def test_the_last_still_is_the_newest_bundles_reduced_and_follows_a_new_one(home) -> None:
+    import os
+
+    from station.console.web.still_preview import STILL_PREVIEW_PX, latest_still_jpeg
+
+    assert latest_still_jpeg(home) is None
+    for name, level, when in (("a", 40, 1_000_000), ("b", 200, 2_000_000)):
+        folder = home.root / "bundles" / name
+        folder.mkdir(parents=True)
+        cv2.imwrite(str(folder / "still.png"), np.full((1000, 3000, 3), level, np.uint8))
+        os.utime(folder / "still.png", (when, when))
+    shown = cv2.imdecode(np.frombuffer(latest_still_jpeg(home), np.uint8), cv2.IMREAD_COLOR)
+    assert shown.shape[1] == STILL_PREVIEW_PX and abs(int(shown.mean()) - 200) <= 2
+    os.utime(home.root / "bundles" / "a" / "still.png", (3_000_000, 3_000_000))
+    shown = cv2.imdecode(np.frombuffer(latest_still_jpeg(home), np.uint8), cv2.IMREAD_COLOR)
+    assert abs(int(shown.mean()) - 40) <= 2

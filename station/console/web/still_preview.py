@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import cv2
 
 from station.runtime.home import StationHome
@@ -10,7 +12,8 @@ STILL_PREVIEW_PX = 1024
 
 
 def latest_still_jpeg(home: StationHome) -> bytes | None:
-    """The still image of the newest scan bundle, at most STILL_PREVIEW_PX wide, as JPEG."""
+    """The still image of the newest scan bundle, at most STILL_PREVIEW_PX wide, as JPEG
+    (each still reduced once: the page asks again after every scan)."""
     bundles = home.root / "bundles"
     if not bundles.is_dir():
         return None
@@ -18,13 +21,20 @@ def latest_still_jpeg(home: StationHome) -> bytes | None:
                      (".png", ".jpg", ".jpeg", ".tif", ".tiff")),
                     key=lambda p: p.stat().st_mtime)
     for path in reversed(stills):
-        image = cv2.imread(str(path), cv2.IMREAD_COLOR)
-        if image is None:
-            continue
-        scale = min(1.0, STILL_PREVIEW_PX / image.shape[1])
-        if scale < 1.0:
-            image = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
-        ok, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 85])
-        if ok:
-            return encoded.tobytes()
+        jpeg = _reduced_jpeg(str(path), path.stat().st_mtime_ns)
+        if jpeg is not None:
+            return jpeg
     return None
+
+
+@functools.lru_cache(maxsize=4)
+def _reduced_jpeg(path: str, mtime_ns: int) -> bytes | None:
+    """The still at ``path`` (as it was at ``mtime_ns``) reduced, as JPEG; None if unreadable."""
+    image = cv2.imread(path, cv2.IMREAD_COLOR)
+    if image is None:
+        return None
+    scale = min(1.0, STILL_PREVIEW_PX / image.shape[1])
+    if scale < 1.0:
+        image = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    ok, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 85])
+    return encoded.tobytes() if ok else None
