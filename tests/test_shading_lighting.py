@@ -88,6 +88,22 @@ def test_modelled_step_is_moved_onto_the_illumination_edge() -> None:
     np.testing.assert_allclose(full[:, 78:120], -0.3, atol=1e-6)
 
 
+def test_an_edge_far_from_the_modelled_step_moves_it_over_its_own_reach() -> None:
+    from processing.shading.step_alignment import align_steps_to_edges
+
+    working = np.zeros((20, 40), np.float32)
+    working[:, 26:] = -0.3  # the swept crease: image column 104
+    edge = np.zeros((80, 160), bool)
+    edge[:, 77] = True  # the image's step, 27 px from the model's
+    across = np.zeros((80, 160), np.float32)
+    short = align_steps_to_edges(working, edge, across, reach_px=12.0)
+    assert (short[:, 90:100] == 0.0).all()  # beyond the reach the model's own step stays
+    reach = np.where(edge, 40.0, 12.0)  # this edge's own reach spans the crease's error
+    full = align_steps_to_edges(working, edge, across, reach_px=reach)
+    np.testing.assert_allclose(full[:, 40:77], 0.0, atol=1e-6)
+    np.testing.assert_allclose(full[:, 78:117], -0.3, atol=1e-6)
+
+
 def test_dark_pairs_count_with_their_noise_and_chromatic_changes_are_left_out() -> None:
     """A pair on dark navy whose channels differ by one 8-bit step is shading-like (its log
     noise is large) and weighs less than a pair on light paper; a yellow-to-grey change is

@@ -22,7 +22,9 @@ I = L R (Eq. 4) is additive:
    leaves where the content is dark or the fold meets the page's edge
    (:mod:`processing.shading.edge_continuation`), wherever the image's step there still matches
    the model's, so a fold's step is removed along its whole length; the model's step is also
-   put onto any RGB edge on that continuation (a content edge running along the fold). Near
+   put onto any RGB edge on that continuation (a content edge running along the fold), and a
+   content edge found beside the swept crease carries it on where the crease wanders away from
+   it (by up to the normals' smoothing ``normal_sigma_mm``, next to dark content). Near
    the page's outline the step is compared over a short span (the longer one would reach the
    table), and nothing is zeroed within ``OUTLINE_KEPT_PX`` of the outline, where the table
    would otherwise bleed into the page at the fold's end.
@@ -235,11 +237,25 @@ def correct_shading(
         # the model's step goes onto the found edges, their continuation and any RGB edge on
         # that continuation that runs along it (a content edge along the fold: its step is the
         # fold's and the content's, so it never matches the model, but it is where the fold
-        # runs; an edge crossing the fold is not)
-        along_fold = edges & continued
+        # runs; an edge crossing the fold is not). Such a content edge also carries the step on
+        # where the geometry's crease wanders farther from it than ``coincidence_mm`` (the
+        # edge is sharper evidence of where the fold runs than the swept surface's crease),
+        # moved there from as far as the crease can lie from the fold: the normals' smoothing
+        hidden, hidden_orientation = continued_edges(
+            near & ~bleed, edges & mask, crease_orientation, MAX_EDGE_GAP_MM / pitch_mm,
+            EDGE_DIRECTION_TOLERANCE_DEG)
+        hidden &= ~near
+        orientation = np.where(hidden & ~continued, hidden_orientation, orientation)
+        along_fold = edges & (continued | hidden)
         along_fold &= ~bleed_pixels(image, along_fold, orientation, options.bleed_angle_deg,
                                     0.0)
-        log_shading = fitted.on_image((near | gaps | along_fold) & ~line_bleed, orientation)
+        # (a continuation's step match within that reach of such an edge is the noise's)
+        wide_px = fitted.reach_px + options.normal_sigma_mm / pitch_mm
+        hidden_along = along_fold & hidden
+        by_hidden = dilate(hidden_along, int(np.ceil(wide_px)))
+        anchors = (near | (gaps & ~by_hidden) | along_fold) & ~line_bleed
+        log_shading = fitted.on_image(anchors, orientation,
+                                      np.where(hidden_along, wide_px, fitted.reach_px))
         log_shading[~mask] = 0.0
         # no gradient is zeroed at the page's outline: the table would bleed into the page
         # where the fold meets it (the model has taken the fold's step out there already)

@@ -204,11 +204,13 @@ class FittedShading:
     explained: float
     reach_px: float  # image pixels either side of an illumination edge its step is moved over
 
-    def on_image(self, edge_pixels: np.ndarray, crease_orientation: np.ndarray) -> np.ndarray:
+    def on_image(self, edge_pixels: np.ndarray, crease_orientation: np.ndarray,
+                 reach_px: np.ndarray | None = None) -> np.ndarray:
         """The log shading (H,W) on the image grid of ``edge_pixels``, its steps moved onto
-        them (:func:`processing.shading.step_alignment.align_steps_to_edges`)."""
+        them (:func:`processing.shading.step_alignment.align_steps_to_edges`) over
+        ``reach_px`` (H,W: each edge pixel's own; ``self.reach_px`` for all if None)."""
         full = align_steps_to_edges(self.working, edge_pixels, crease_orientation,
-                                    self.reach_px)
+                                    self.reach_px if reach_px is None else reach_px)
         return full.astype(np.float32)
 
 

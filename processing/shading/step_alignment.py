@@ -18,11 +18,12 @@ def align_steps_to_edges(
     log_shading_working: np.ndarray,
     edge_pixels: np.ndarray,
     crease_orientation: np.ndarray,
-    reach_px: float,
+    reach_px: float | np.ndarray,
 ) -> np.ndarray:
     """Upsample the working-grid log shading to the image grid of ``edge_pixels`` (H,W) bool;
-    within ``reach_px`` of an edge pixel, sample it ``reach_px`` from that edge pixel on the
-    pixel's own side, along the across-crease direction ``crease_orientation`` (H,W) rad."""
+    within ``reach_px`` (image pixels: one value, or (H,W) each edge pixel's own) of an edge
+    pixel, sample it ``reach_px`` from that edge pixel on the pixel's own side, along the
+    across-crease direction ``crease_orientation`` (H,W) rad."""
     h, w = edge_pixels.shape
     scale_x = log_shading_working.shape[1] / w
     scale_y = log_shading_working.shape[0] / h
@@ -34,13 +35,17 @@ def align_steps_to_edges(
     )
     # with DIST_LABEL_PIXEL the k-th zero pixel in raster order has label k + 1
     er, ec = np.nonzero(edge_pixels)
-    pr, pc = np.nonzero(dist <= reach_px)
+    reach = np.broadcast_to(np.asarray(reach_px, np.float64), edge_pixels.shape)
+    pr, pc = np.nonzero(dist <= reach[er, ec].max())
     nearest = labels[pr, pc] - 1
     qr, qc = er[nearest], ec[nearest]
+    own = reach[qr, qc]
+    inside = dist[pr, pc] <= own
+    pr, pc, qr, qc, own = pr[inside], pc[inside], qr[inside], qc[inside], own[inside]
     theta = crease_orientation[qr, qc]
     tx, ty = np.cos(theta), np.sin(theta)
     across = (pc - qc) * tx + (pr - qr) * ty
-    shift = np.where(across >= 0, reach_px, -reach_px) - across
+    shift = np.where(across >= 0, own, -own) - across
     sample_c = (pc + shift * tx + 0.5) * scale_x - 0.5
     sample_r = (pr + shift * ty + 0.5) * scale_y - 0.5
     values = ndimage.map_coordinates(
