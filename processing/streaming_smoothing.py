@@ -6,7 +6,8 @@ point's neighbours come from stripes close to its own, so most points can be smo
 before the sweep ends. Every ``batch`` stripes, the points of stripes at least ``guard``
 stripes old are smoothed against the cloud so far. A settled point is re-opened if a later
 stripe brings a point within the radius of it, whatever the geometry (a grazing stripe, a
-stripe out of order), so the final cloud is the same as ``smooth_cloud`` of the whole sweep;
+stripe out of order), so the final cloud is the same as ``smooth_cloud`` of the whole sweep
+(the radius here is the farthest a point's fit reaches, the wider one's);
 what is left when the sweep ends is fewer than the last ``guard + batch`` stripes and any
 re-opened points.
 """
@@ -19,6 +20,7 @@ from scipy.spatial import cKDTree
 from processing.cloud_smoothing import (
     DEFAULT_SMOOTHING,
     SmoothingOptions,
+    influence_radius_mm,
     neighbour_count,
     smoothed_positions,
 )
@@ -77,8 +79,8 @@ class StreamingSmoother:
         return np.arange(first, len(self._points))
 
     def _reopen_near(self, new: np.ndarray) -> None:
-        """Settled points within the radius of the ``new`` points are no longer settled."""
-        radius = self.options.radius_mm
+        """Settled points within reach of the ``new`` points are no longer settled."""
+        radius = influence_radius_mm(self.options)
         if not len(new) or not self._settled.any():
             return
         fresh = self._points[new]
@@ -106,7 +108,7 @@ class StreamingSmoother:
         if not len(chosen):
             return
         here = self._points[chosen]
-        radius = self.options.radius_mm
+        radius = influence_radius_mm(self.options)
         window = np.flatnonzero(_inside(self._points, here.min(axis=0) - radius,
                                         here.max(axis=0) + radius))
         local = self._points[window]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from processing.cloud_smoothing import DEFAULT_SMOOTHING, smooth_cloud
@@ -59,8 +61,9 @@ def test_weighted_points_dominate_and_outliers_are_pulled_onto_the_surface() -> 
     points[len(xy) // 2 + 20, 2] = 1.2  # an isolated outlier
     weights = np.where(noisy, 0.01, 1.0)
     inner = np.abs(xy).max(axis=1) < 13.0
-    weighted = smooth_cloud(points, weights)
-    unweighted = smooth_cloud(points)
+    narrow = dataclasses.replace(DEFAULT_SMOOTHING, wider_factor=1.0)  # the weights alone
+    weighted = smooth_cloud(points, weights, narrow)
+    unweighted = smooth_cloud(points, None, narrow)
     assert abs(weighted[len(xy) // 2 + 20, 2]) < 0.05
     rms = np.sqrt(np.mean(weighted[inner & noisy, 2] ** 2))
     assert rms < 0.5 * np.sqrt(np.mean(unweighted[inner & noisy, 2] ** 2))
@@ -88,3 +91,47 @@ def test_points_of_a_single_stripe_are_left_alone() -> None:
     y = np.arange(-20.0, 20.0, 0.45)
     points = np.column_stack([np.zeros_like(y), y, RNG.normal(0.0, 0.1, len(y))])
     np.testing.assert_array_equal(smooth_cloud(points), points)
+
+
+def ink_patch(xy: np.ndarray) -> np.ndarray:
+    """Points inside a 16 mm square of dark ink: their stripes are ten times noisier."""
+    return np.abs(xy).max(axis=1) < 8.0
+
+
+def test_noisy_points_take_the_wider_fit_on_a_plane() -> None:
+    xy = grid()
+    dark = ink_patch(xy)
+    z = np.random.default_rng(11).normal(0.0, np.where(dark, 0.2, 0.02))
+    weights = np.where(dark, 0.01, 1.0)
+    points = np.column_stack([xy, z])
+    narrow = smooth_cloud(points, weights, dataclasses.replace(DEFAULT_SMOOTHING,
+                                                               wider_factor=1.0))
+    widened = smooth_cloud(points, weights)
+    inside = np.abs(xy).max(axis=1) < 4.0  # the wider fit's disc all on the ink
+    # twice the radius, four times the neighbours: half the noise where the wider fit is
+    # taken; it is refused where the two disagree by chance, so a quarter less at least
+    assert np.sqrt(np.mean(widened[inside, 2] ** 2)) < 0.75 * np.sqrt(np.mean(
+        narrow[inside, 2] ** 2))
+
+
+def test_noisy_points_beside_a_fold_keep_the_narrow_fit() -> None:
+    xy = grid()
+    dark = ink_patch(xy)
+    height = roof_height(xy[:, 0])
+    noise = np.random.default_rng(11).normal(0.0, np.where(dark, 0.2, 0.02))
+    points = np.column_stack([xy, height + noise])
+    weights = np.where(dark, 0.01, 1.0)
+
+    def error(options, lo: float, hi: float) -> float:
+        """Height error (RMS, mm) on the ink from ``lo`` to ``hi`` mm off the crease."""
+        band = dark & (np.abs(xy[:, 0]) >= lo) & (np.abs(xy[:, 0]) < hi)
+        smoothed = smooth_cloud(points, weights, options)
+        return float(np.sqrt(np.mean((smoothed[band, 2] - height[band]) ** 2)))
+
+    narrow = dataclasses.replace(DEFAULT_SMOOTHING, wider_factor=1.0)
+    always_wide = dataclasses.replace(DEFAULT_SMOOTHING, wider_agreement=np.inf)
+    # within 1 mm of the crease the wider disc reaches over it and would round it off
+    assert error(always_wide, 0.0, 1.0) > 2.0 * error(narrow, 0.0, 1.0)
+    assert error(DEFAULT_SMOOTHING, 0.0, 1.0) < 1.1 * error(narrow, 0.0, 1.0)
+    # farther off the ink still gets the wider, quieter fit
+    assert error(DEFAULT_SMOOTHING, 4.0, 7.0) < 0.95 * error(narrow, 4.0, 7.0)
