@@ -60,7 +60,8 @@ Three parts (targets in brackets):
 
 Without smoothing, the error comes from rows on dark ink (7 % albedo), where the stripe's peak
 is only about 11 DN above 1 DN of noise; points on bright paper are at about 0.01 mm. The
-smoothing, weighted by the stripe's contrast, removes it. After smoothing the least-squares
+smoothing, weighted by the stripe's contrast and widened to twice its radius where the narrow
+fit is noisy and the two agree (on the ink), removes most of it. After smoothing the least-squares
 Gaussian is as accurate as the 3-point fit and slower; centre of mass is the least accurate
 (`station reconstruct --peak` selects the fit)."""
 SCENES = ("checker-curl", "checker-spine-curl", "checker-folds", "checker-bumpy")

@@ -22,6 +22,8 @@ surface is flat at its scale and not where it reaches across a crease or a tight
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -61,17 +63,23 @@ def masked_median(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
 
 
 def robust_offsets(offsets: np.ndarray, weights: np.ndarray, valid: np.ndarray,
-                   options: SmoothingOptions = DEFAULT_SMOOTHING) -> np.ndarray:
+                   options: SmoothingOptions = DEFAULT_SMOOTHING,
+                   start: tuple[np.ndarray, np.ndarray] | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """Tukey M-estimate (n,) of the plane offset from weighted neighbour offsets (n, k),
-    started from their median."""
-    centre = masked_median(offsets, valid)
-    mad = masked_median(np.abs(offsets - centre[:, None]), valid)
-    scale = np.maximum(TUKEY_C * MAD_TO_SIGMA * mad, options.scale_floor_mm)
+    started from their median (or from ``start``: offsets and reaches, each (n,)), and the Tukey
+    weight's reach (n,; mm): offsets farther than that from the estimate have no weight."""
+    if start is None:
+        centre = masked_median(offsets, valid)
+        mad = masked_median(np.abs(offsets - centre[:, None]), valid)
+        scale = np.maximum(TUKEY_C * MAD_TO_SIGMA * mad, options.scale_floor_mm)
+    else:
+        centre, scale = start
     for _ in range(options.iterations):
         u = (offsets - centre[:, None]) / scale[:, None]
         w = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0) * weights
         centre = (w * offsets).sum(axis=1) / np.maximum(w.sum(axis=1), 1e-300)
-    return centre
+    return centre, scale
 
 
 def neighbour_count(total_points: int, options: SmoothingOptions = DEFAULT_SMOOTHING) -> int:
@@ -79,34 +87,32 @@ def neighbour_count(total_points: int, options: SmoothingOptions = DEFAULT_SMOOT
     return min(int(options.neighbours), total_points - 1)
 
 
-def influence_radius_mm(options: SmoothingOptions = DEFAULT_SMOOTHING) -> float:
-    """The farthest (mm) a point's smoothed position can depend on other points."""
-    return options.radius_mm * max(options.wider_factor, 1.0)
-
-
 def plane_fits(points: np.ndarray, weights: np.ndarray, tree: cKDTree, here: np.ndarray,
-               k: int, radius_mm: float, options: SmoothingOptions = DEFAULT_SMOOTHING
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+               k: int, radius_mm: float, options: SmoothingOptions = DEFAULT_SMOOTHING,
+               start: tuple[np.ndarray, np.ndarray] | None = None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Robust planes of the ``k`` nearest neighbours within ``radius_mm`` of each point of
     ``here`` (m, 3), the point itself left out (module doc): the offset (m,) of the point's
     plane along its unit normal (m, 3), the offset's standard error (m,; mm: the sandwich
-    variance of the neighbours' weighted scatter about the plane), and whether the fit can be
-    used (m,; enough neighbours, not all along one stripe)."""
+    variance of the neighbours' weighted scatter about the plane), whether the fit can be used
+    (m,; enough neighbours, not all along one stripe) and the Tukey weight's reach (m,; mm).
+    ``start`` (positions (m, 3) and reaches (m,)) starts the robust fit from an earlier one,
+    so it stays on that fit's side of a crease."""
     distance, index = tree.query(here, k=k + 1, distance_upper_bound=radius_mm)
     distance = distance.reshape(len(here), k + 1)[:, 1:]  # the point itself is first
     index = index.reshape(len(here), k + 1)[:, 1:]
     valid = np.isfinite(distance)
     index = np.where(valid, index, 0)
     near = points[index]
-    kernel = np.where(valid, (1.0 - (np.where(valid, distance, 0.0) / radius_mm) ** 2) ** 2,
-                      0.0)
+    # the quartic kernel, 0 beyond the radius (where the tree found no neighbour)
+    kernel = (1.0 - np.square(np.minimum(distance, radius_mm) / radius_mm)) ** 2
     kernel *= weights[index]
     normal, breadth = local_normals(near, kernel)
     offsets = np.einsum("nki,ni->nk", near - here[:, None, :], normal)
-    shift = robust_offsets(offsets, kernel, valid, options)
+    begin = None if start is None else (((start[0] - here) * normal).sum(axis=1), start[1])
+    shift, reach = robust_offsets(offsets, kernel, valid, options, begin)
     residual = offsets - shift[:, None]
-    spread = MAD_TO_SIGMA * masked_median(np.abs(residual), valid)
-    kept = kernel * (np.abs(residual) <= TUKEY_C * spread[:, None])  # the Tukey fit's inliers
+    kept = kernel * (np.abs(residual) < reach[:, None])  # the Tukey fit's inliers
     total = np.maximum(kept.sum(axis=1), 1e-300)
     # the weighted mean's sandwich variance, with the plane's three parameters' share of the
     # effective number of neighbours
@@ -114,7 +120,62 @@ def plane_fits(points: np.ndarray, weights: np.ndarray, tree: cKDTree, here: np.
     dof = effective / np.maximum(effective - PLANE_PARAMETERS, 1.0)
     error = np.sqrt((kept ** 2 * residual ** 2).sum(axis=1) * dof) / total
     usable = (valid.sum(axis=1) >= options.min_neighbours) & (breadth >= options.min_breadth)
-    return shift, normal, error, usable
+    return shift, normal, error, usable, reach
+
+
+@dataclass(frozen=True)
+class NarrowFits:
+    """Each point on the robust plane of its neighbours within the radius: its position there
+    (m, 3), that plane's normal (m, 3), the position's standard error (m,; mm), the Tukey
+    weight's reach (m,; mm), and whether the fit could be made (m,; else the point stays)."""
+
+    moved: np.ndarray
+    normal: np.ndarray
+    error: np.ndarray
+    reach: np.ndarray
+    usable: np.ndarray
+
+
+def narrow_fits(points: np.ndarray, weights: np.ndarray, tree: cKDTree, here: np.ndarray,
+                k: int, options: SmoothingOptions = DEFAULT_SMOOTHING) -> NarrowFits:
+    """The fits within ``options.radius_mm`` (:func:`plane_fits`) of the points ``here``
+    (m, 3) of the cloud ``points`` (n, 3) indexed by ``tree``, in blocks."""
+    parts = []
+    for start in range(0, len(here), options.block):
+        block = np.asarray(here[start:start + options.block], np.float64)
+        shift, normal, error, usable, reach = plane_fits(points, weights, tree, block, k,
+                                                         options.radius_mm, options)
+        moved = block + np.where(usable, shift, 0.0)[:, None] * normal
+        parts.append((moved, normal, error, reach, usable))
+    if not parts:
+        empty = np.zeros((0, 3))
+        return NarrowFits(empty, empty.copy(), np.zeros(0), np.zeros(0), np.zeros(0, bool))
+    return NarrowFits(*(np.concatenate(column) for column in zip(*parts, strict=True)))
+
+
+def widened_positions(points: np.ndarray, weights: np.ndarray, tree: cKDTree,
+                      here: np.ndarray, fits: NarrowFits, k: int,
+                      options: SmoothingOptions = DEFAULT_SMOOTHING) -> np.ndarray:
+    """The narrow fits' positions (m, 3) of ``here``, replaced by the wider radius's fit
+    (started from the narrow one) where the narrow one is noisier than
+    ``options.wider_above_mm`` and the two agree within ``options.wider_agreement`` of its
+    standard errors (module doc)."""
+    positions = fits.moved.copy()
+    if options.wider_factor <= 1.0:
+        return positions
+    wide_k = min(int(np.ceil(k * options.wider_factor ** 2)), len(points) - 1)
+    noisy = np.flatnonzero(fits.usable & (fits.error > options.wider_above_mm))
+    for start in range(0, len(noisy), options.block):
+        chosen = noisy[start:start + options.block]
+        shift, normal, _, usable, _ = plane_fits(
+            points, weights, tree, here[chosen], wide_k,
+            options.radius_mm * options.wider_factor, options,
+            (fits.moved[chosen], fits.reach[chosen]))
+        wide = here[chosen] + shift[:, None] * normal
+        apart = np.abs(((wide - fits.moved[chosen]) * fits.normal[chosen]).sum(axis=1))
+        agree = usable & (apart <= options.wider_agreement * fits.error[chosen])
+        positions[chosen[agree]] = wide[agree]
+    return positions
 
 
 def smoothed_positions(points: np.ndarray, weights: np.ndarray, tree: cKDTree,
@@ -123,24 +184,9 @@ def smoothed_positions(points: np.ndarray, weights: np.ndarray, tree: cKDTree,
     """``here`` (m, 3), points of the cloud ``points`` (n, 3) indexed by ``tree``, moved onto
     the robust planes of their ``k`` nearest neighbours within the radius, or of the wider
     radius where the narrow fit is noisy and the two agree (module doc)."""
-    smoothed = np.array(here, dtype=np.float64)
-    wide_k = min(int(np.ceil(k * options.wider_factor ** 2)), len(points) - 1)
-    for start in range(0, len(here), options.block):
-        block = smoothed[start:start + options.block]
-        shift, normal, error, usable = plane_fits(points, weights, tree, block, k,
-                                                  options.radius_mm, options)
-        moved = block + np.where(usable, shift, 0.0)[:, None] * normal
-        noisy = np.flatnonzero(usable & (error > options.wider_above_mm))
-        if options.wider_factor > 1.0 and len(noisy):
-            wide_shift, wide_normal, _, wide_usable = plane_fits(
-                points, weights, tree, block[noisy], wide_k,
-                options.radius_mm * options.wider_factor, options)
-            wide = block[noisy] + wide_shift[:, None] * wide_normal
-            apart = np.abs(((wide - moved[noisy]) * normal[noisy]).sum(axis=1))
-            agree = wide_usable & (apart <= options.wider_agreement * error[noisy])
-            moved[noisy[agree]] = wide[agree]
-        smoothed[start:start + options.block] = moved
-    return smoothed
+    here = np.asarray(here, np.float64)
+    fits = narrow_fits(points, weights, tree, here, k, options)
+    return widened_positions(points, weights, tree, here, fits, k, options)
 
 
 def smooth_cloud(points: np.ndarray, weights: np.ndarray | None = None,

@@ -6,10 +6,11 @@ point's neighbours come from stripes close to its own, so most points can be smo
 before the sweep ends. Every ``batch`` stripes, the points of stripes at least ``guard``
 stripes old are smoothed against the cloud so far. A settled point is re-opened if a later
 stripe brings a point within the radius of it, whatever the geometry (a grazing stripe, a
-stripe out of order), so the final cloud is the same as ``smooth_cloud`` of the whole sweep
-(the radius here is the farthest a point's fit reaches, the wider one's);
+stripe out of order), so the final cloud is the same as ``smooth_cloud`` of the whole sweep;
 what is left when the sweep ends is fewer than the last ``guard + batch`` stripes and any
-re-opened points.
+re-opened points. The wider fits tried where a point's narrow fit is noisy (dark ink) reach
+twice as far and are made when the sweep ends, over the whole cloud, from the narrow fits kept
+for them: done while sweeping they would slow the sweep itself.
 """
 
 from __future__ import annotations
@@ -19,10 +20,11 @@ from scipy.spatial import cKDTree
 
 from processing.cloud_smoothing import (
     DEFAULT_SMOOTHING,
+    NarrowFits,
     SmoothingOptions,
-    influence_radius_mm,
+    narrow_fits,
     neighbour_count,
-    smoothed_positions,
+    widened_positions,
 )
 
 
@@ -42,7 +44,8 @@ class StreamingSmoother:
         self._points = np.zeros((0, 3))
         self._weights = np.zeros(0)
         self._stripe = np.zeros(0, dtype=np.int64)  # each point's stripe number
-        self._smoothed = np.zeros((0, 3))
+        self._fits = NarrowFits(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0),
+                                np.zeros(0, bool))  # each point's narrow fit, once settled
         self._settled = np.zeros(0, dtype=bool)
         self._taken = 0  # stripes appended to the arrays
         self.reopened = 0  # settled points re-opened by a later stripe
@@ -61,7 +64,13 @@ class StreamingSmoother:
     def finish(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """All points in arrival order: raw (n, 3), weights (n,) and smoothed (n, 3)."""
         self._settle(final=True)
-        return self._points, self._weights, self._smoothed
+        if len(self._points) < 2:
+            return self._points, self._weights, self._points.copy()
+        smoothed = widened_positions(self._points, self._weights, cKDTree(self._points),
+                                     self._points, self._fits,
+                                     neighbour_count(len(self._points), self.options),
+                                     self.options)
+        return self._points, self._weights, smoothed
 
     def _take_new_stripes(self) -> np.ndarray:
         """Append the stripes added since the last settling; returns the new points' indices."""
@@ -73,14 +82,20 @@ class StreamingSmoother:
             self._weights = np.concatenate([self._weights, *(w for _, w in new)])
             self._stripe = np.concatenate([self._stripe, np.repeat(
                 np.arange(self._taken, self._taken + len(new)), counts)])
-            self._smoothed = np.concatenate([self._smoothed, *(p for p, _ in new)])
+            grown = sum(counts)
+            self._fits = NarrowFits(
+                np.concatenate([self._fits.moved, *(p for p, _ in new)]),
+                np.concatenate([self._fits.normal, np.zeros((grown, 3))]),
+                np.concatenate([self._fits.error, np.zeros(grown)]),
+                np.concatenate([self._fits.reach, np.zeros(grown)]),
+                np.concatenate([self._fits.usable, np.zeros(grown, bool)]))
             self._settled = np.concatenate([self._settled, np.zeros(sum(counts), bool)])
             self._taken += len(new)
         return np.arange(first, len(self._points))
 
     def _reopen_near(self, new: np.ndarray) -> None:
-        """Settled points within reach of the ``new`` points are no longer settled."""
-        radius = influence_radius_mm(self.options)
+        """Settled points within the radius of the ``new`` points are no longer settled."""
+        radius = self.options.radius_mm
         if not len(new) or not self._settled.any():
             return
         fresh = self._points[new]
@@ -108,11 +123,15 @@ class StreamingSmoother:
         if not len(chosen):
             return
         here = self._points[chosen]
-        radius = influence_radius_mm(self.options)
+        radius = self.options.radius_mm
         window = np.flatnonzero(_inside(self._points, here.min(axis=0) - radius,
                                         here.max(axis=0) + radius))
         local = self._points[window]
-        self._smoothed[chosen] = smoothed_positions(
-            local, self._weights[window], cKDTree(local), here,
-            neighbour_count(total, self.options), self.options)
+        fits = narrow_fits(local, self._weights[window], cKDTree(local), here,
+                           neighbour_count(total, self.options), self.options)
+        for mine, theirs in zip((self._fits.moved, self._fits.normal, self._fits.error,
+                                 self._fits.reach, self._fits.usable),
+                                (fits.moved, fits.normal, fits.error, fits.reach, fits.usable),
+                                strict=True):
+            mine[chosen] = theirs
         self._settled[chosen] = True

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
-from processing.cloud_smoothing import smooth_cloud
+from processing.cloud_smoothing import DEFAULT_SMOOTHING, smooth_cloud
 from processing.streaming_smoothing import StreamingSmoother
 
 RNG = np.random.default_rng(11)
@@ -39,6 +41,21 @@ def test_a_sweep_in_order_is_smoothed_as_a_whole_would_be() -> None:
     np.testing.assert_allclose(smoothed, smooth_cloud(points, weights), rtol=0, atol=1e-9)
     assert not np.allclose(smoothed, points)  # it did smooth
     assert smoother.reopened == 0
+
+
+def test_the_wider_fits_on_dark_ink_made_when_the_sweep_ends_agree_too() -> None:
+    stripes = []
+    for points, weights in curled_stripes():
+        ink = np.abs(points[:, 1]) < 5.0  # a band of dark ink: ten times the noise
+        noisy = points.copy()
+        noisy[ink, 2] += RNG.normal(0.0, 0.3, ink.sum())
+        stripes.append((noisy, np.where(ink, 0.01, weights)))
+    _, points, weights, smoothed = streamed(stripes)
+    whole = smooth_cloud(points, weights)
+    np.testing.assert_allclose(smoothed, whole, rtol=0, atol=1e-9)
+    narrow = smooth_cloud(points, weights, dataclasses.replace(DEFAULT_SMOOTHING,
+                                                               wider_factor=1.0))
+    assert (np.abs(whole - narrow).max(axis=1) > 1e-6).mean() > 0.1  # wider fits were taken
 
 
 def test_stripes_out_of_order_reopen_settled_points_and_still_agree() -> None:
