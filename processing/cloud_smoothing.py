@@ -165,8 +165,9 @@ def widened_positions(points: np.ndarray, weights: np.ndarray, tree: cKDTree,
         return positions
     wide_k = min(int(np.ceil(k * options.wider_factor ** 2)), len(points) - 1)
     noisy = np.flatnonzero(fits.usable & (fits.error > options.wider_above_mm))
-    for start in range(0, len(noisy), options.block):
-        chosen = noisy[start:start + options.block]
+    block = max(options.block * k // max(wide_k, 1), 1)  # the narrow fits' memory per block
+    for start in range(0, len(noisy), block):
+        chosen = noisy[start:start + block]
         shift, normal, _, usable, _ = plane_fits(
             points, weights, tree, here[chosen], wide_k,
             options.radius_mm * options.wider_factor, options,
