@@ -3,17 +3,16 @@
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 
 
 class BackgroundLoop:
-    """Runs ``_run`` in a daemon thread from ``start`` until ``stop``, which sets ``_stop``
-    (the loop's signal to end) and waits for it."""
+    """Runs ``body`` in a daemon thread named ``name`` from ``start`` until ``stop``, which
+    sets ``_stop`` (the body's signal to end) and waits for it."""
 
-    name = "console-background"
-
-    def __init__(self) -> None:
+    def __init__(self, name: str, body: Callable[[], None]) -> None:
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name=self.name, daemon=True)
+        self._thread = threading.Thread(target=body, name=name, daemon=True)
 
     def start(self) -> None:
         self._thread.start()
@@ -21,6 +20,3 @@ class BackgroundLoop:
     def stop(self) -> None:
         self._stop.set()
         self._thread.join(timeout=5.0)
-
-    def _run(self) -> None:
-        raise NotImplementedError

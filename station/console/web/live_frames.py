@@ -48,10 +48,8 @@ class LiveFrames(BackgroundLoop):
     """The latest preview JPEG of each video camera, and the leases that keep them coming
     while someone watches (``watching``)."""
 
-    name = "live-frames"
-
     def __init__(self, home: StationHome):
-        super().__init__()
+        super().__init__("live-frames", self._run)
         self.home = home
         self.latest: dict[str, tuple[int, bytes]] = {}  # camera -> (sequence, JPEG)
         self._watchers = 0

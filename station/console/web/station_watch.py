@@ -113,11 +113,9 @@ class StationWatch(BackgroundLoop):
     """The thread behind the page (module docstring): ``status`` and ``scans`` are the latest
     snapshots; changes and progress events go to ``broadcast``."""
 
-    name = "station-watch"
-
     def __init__(self, home: StationHome, broadcast: Broadcast,
                  period_s: float = STATUS_PERIOD_S):
-        super().__init__()
+        super().__init__("station-watch", self._run)
         self.home = home
         self.broadcast = broadcast
         self.period_s = period_s
