@@ -135,22 +135,37 @@ class NarrowFits:
     reach: np.ndarray
     usable: np.ndarray
 
+    @property
+    def columns(self) -> tuple[np.ndarray, ...]:
+        """The five arrays, in field order."""
+        return self.moved, self.normal, self.error, self.reach, self.usable
+
+    @classmethod
+    def unfitted(cls, positions: np.ndarray) -> NarrowFits:
+        """Points (m, 3) not fitted (yet): where they are, no usable fit."""
+        m = len(positions)
+        return cls(np.asarray(positions, np.float64), np.zeros((m, 3)), np.zeros(m),
+                   np.zeros(m), np.zeros(m, bool))
+
+    @classmethod
+    def joined(cls, parts: list[NarrowFits]) -> NarrowFits:
+        """The fits of ``parts`` one after the other."""
+        return cls(*(np.concatenate(column) for column in
+                     zip(*(part.columns for part in parts), strict=True)))
+
 
 def narrow_fits(points: np.ndarray, weights: np.ndarray, tree: cKDTree, here: np.ndarray,
                 k: int, options: SmoothingOptions = DEFAULT_SMOOTHING) -> NarrowFits:
     """The fits within ``options.radius_mm`` (:func:`plane_fits`) of the points ``here``
     (m, 3) of the cloud ``points`` (n, 3) indexed by ``tree``, in blocks."""
-    parts = []
+    parts = [NarrowFits.unfitted(np.zeros((0, 3)))]
     for start in range(0, len(here), options.block):
         block = np.asarray(here[start:start + options.block], np.float64)
         shift, normal, error, usable, reach = plane_fits(points, weights, tree, block, k,
                                                          options.radius_mm, options)
         moved = block + np.where(usable, shift, 0.0)[:, None] * normal
-        parts.append((moved, normal, error, reach, usable))
-    if not parts:
-        empty = np.zeros((0, 3))
-        return NarrowFits(empty, empty.copy(), np.zeros(0), np.zeros(0), np.zeros(0, bool))
-    return NarrowFits(*(np.concatenate(column) for column in zip(*parts, strict=True)))
+        parts.append(NarrowFits(moved, normal, error, reach, usable))
+    return NarrowFits.joined(parts)
 
 
 def widened_positions(points: np.ndarray, weights: np.ndarray, tree: cKDTree,

@@ -44,8 +44,7 @@ class StreamingSmoother:
         self._points = np.zeros((0, 3))
         self._weights = np.zeros(0)
         self._stripe = np.zeros(0, dtype=np.int64)  # each point's stripe number
-        self._fits = NarrowFits(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0),
-                                np.zeros(0, bool))  # each point's narrow fit, once settled
+        self._fits = NarrowFits.unfitted(np.zeros((0, 3)))  # each point's narrow fit
         self._settled = np.zeros(0, dtype=bool)
         self._taken = 0  # stripes appended to the arrays
         self.reopened = 0  # settled points re-opened by a later stripe
@@ -82,13 +81,8 @@ class StreamingSmoother:
             self._weights = np.concatenate([self._weights, *(w for _, w in new)])
             self._stripe = np.concatenate([self._stripe, np.repeat(
                 np.arange(self._taken, self._taken + len(new)), counts)])
-            grown = sum(counts)
-            self._fits = NarrowFits(
-                np.concatenate([self._fits.moved, *(p for p, _ in new)]),
-                np.concatenate([self._fits.normal, np.zeros((grown, 3))]),
-                np.concatenate([self._fits.error, np.zeros(grown)]),
-                np.concatenate([self._fits.reach, np.zeros(grown)]),
-                np.concatenate([self._fits.usable, np.zeros(grown, bool)]))
+            self._fits = NarrowFits.joined(
+                [self._fits, *(NarrowFits.unfitted(p) for p, _ in new)])
             self._settled = np.concatenate([self._settled, np.zeros(sum(counts), bool)])
             self._taken += len(new)
         return np.arange(first, len(self._points))
@@ -129,9 +123,6 @@ class StreamingSmoother:
         local = self._points[window]
         fits = narrow_fits(local, self._weights[window], cKDTree(local), here,
                            neighbour_count(total, self.options), self.options)
-        for mine, theirs in zip((self._fits.moved, self._fits.normal, self._fits.error,
-                                 self._fits.reach, self._fits.usable),
-                                (fits.moved, fits.normal, fits.error, fits.reach, fits.usable),
-                                strict=True):
+        for mine, theirs in zip(self._fits.columns, fits.columns, strict=True):
             mine[chosen] = theirs
         self._settled[chosen] = True
