@@ -116,3 +116,51 @@ def test_bleed_correction_keeps_a_printed_line_crossing_the_fold() -> None:
         assert result.bleed_restored.any() == bleed
         errors[bleed] = psnr(result.image, scene.control, line & mask)
     assert errors[True] > errors[False] + 3.0
+
+
+def test_normals_in_the_corner_of_a_fold_and_the_page_edge_come_from_their_own_facet() -> None:
+    """A fold meeting the surface's edge at 30 degrees: next to it the shadowed facet is a narrow
+    corner, all within the sharpening band, and the nearest normal beyond the band lies across
+    the fold on the lit facet. Every pixel keeps its own facet's normal."""
+    from processing.shading.creases import RIM_PX, Creases, sharpen_normals
+    from processing.shading.normals import SurfaceGeometry
+
+    size, edge_col, a = 60, 50, np.radians(30.0)
+    rows, cols = np.mgrid[0:size, 0:size].astype(float)
+    across = (cols - 20.0) * np.cos(a) - rows * np.sin(a)  # + on the shadowed facet
+    valid = cols < edge_col
+    lit, shadowed = np.array([0.0, 0.0, 1.0]), np.array([0.5, 0.0, np.sqrt(0.75)])
+    facet = np.where((across > 0)[..., None], shadowed, lit)
+    blurred = np.where((np.abs(across) < 4)[..., None], (lit + shadowed) / 2, facet)
+    geometry = SurfaceGeometry(np.zeros((size, size, 3), np.float32),
+                               np.where(valid[..., None], blurred, 0).astype(np.float32), valid,
+                               0.5, 1.5)
+    ridge = (np.abs(across) < 0.5) & (cols < edge_col - RIM_PX)
+    creases = Creases(ridge, np.full((size, size), -a, np.float32))
+    band_px = 8.0
+    sharp, own_facet = sharpen_normals(geometry, creases, band_px)
+    to_ridge = np.hypot(*np.broadcast_arrays(rows[..., None] - np.argwhere(ridge)[:, 0],
+                                             cols[..., None] - np.argwhere(ridge)[:, 1])).min(-1)
+    own = valid & (np.abs(across) >= 1.0) & (to_ridge <= band_px)
+    np.testing.assert_allclose(sharp.normals[own], facet[own], atol=1e-6)
+    corner = own & (across > 0) & (rows > 40)
+    assert corner.sum() > 20  # where the nearest normal beyond the band is the lit one
+    assert own_facet[own].all() and not own_facet[ridge].any()
+
+
+def test_the_nearest_pixel_is_found_on_the_asked_side_of_a_line() -> None:
+    """Around a point left of a vertical line through column 10, with only the pixels of rows
+    0-4 in the region: on the line's left (-1) at least 2 px from it the nearest is (4, 8); on
+    its right, (4, 12); a region with nothing on that side finds nothing."""
+    from processing.shading.crease_sides import nearest_on_side
+
+    region = np.zeros((30, 30), bool)
+    region[:5] = True
+    point = (np.array([12.0, 12.0]), np.array([9.0, 9.0]))
+    line = (np.array([12.0, 12.0]), np.array([10.0, 10.0]))
+    rows, cols, found = nearest_on_side(region, *point, *line, np.zeros(2), np.array([-1.0, 1.0]),
+                                        2.0)
+    assert found.all() and rows.tolist() == [4, 4] and cols.tolist() == [8, 12]
+    region[:, 8:] = False
+    _, _, found = nearest_on_side(region, *point, *line, np.zeros(2), np.array([-1.0, 1.0]), 2.0)
+    assert found.tolist() == [True, False]

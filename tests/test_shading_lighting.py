@@ -130,3 +130,24 @@ def test_soft_content_edge_is_found_at_a_fixed_page_scale_whatever_the_resolutio
     found = edges_at_pitch(image, pitch_mm, 0.25, 0.02, 0.06)
     cols = np.flatnonzero(found[100])
     assert len(cols) and np.all(np.abs(x_mm[cols]) <= 0.5)
+
+
+def test_a_step_sample_off_the_trusted_model_is_taken_along_the_crease() -> None:
+    """Where a fold meets the page's edge the model's last rows are wrong (here: lit on the
+    shadowed side); a sample there is slid along the crease onto the trusted model and reads the
+    shadowed facet's value."""
+    from processing.shading.step_alignment import align_steps_to_edges
+
+    working = np.zeros((20, 40), np.float32)
+    working[:, 20:] = -0.3  # the model's step: image column 80
+    working[17:, 20:] = 0.0  # the rim, smoothed from the lit side
+    trusted = np.zeros((20, 40), bool)
+    trusted[:17] = True
+    edge = np.zeros((80, 160), bool)
+    edge[:, 80] = True
+    across = np.zeros((80, 160), np.float32)
+    slid = align_steps_to_edges(working, edge, across, 12.0, trusted)
+    np.testing.assert_allclose(slid[60:, 81:92], -0.3, atol=1e-6)
+    np.testing.assert_allclose(slid[:, 69:80], 0.0, atol=1e-6)
+    read_there = align_steps_to_edges(working, edge, across, 12.0)
+    assert (read_there[72:, 81:92] > -0.1).all()

@@ -215,7 +215,7 @@ def correct_shading(
             image,
             (edges & ~(candidates & ~bleed)) | (coarse & away & mask),
             geometry,
-            dist_working,
+            creases,
             options.coincidence_mm,
             options.min_explained,
         )

@@ -17,9 +17,11 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
+from processing.shading.crease_sides import nearest_on_side
 from processing.shading.normals import SurfaceGeometry, masked_gaussian, normal_variation
 
 COARSE_SCALE = 3.0
+RIM_PX = 2  # the surface's rim (working pixels) where creases are not looked for
 
 
 @dataclass(frozen=True)
@@ -48,8 +50,8 @@ def _non_maximum_suppression(strength: np.ndarray, orientation: np.ndarray) -> n
 
 def detect_creases(geometry: SurfaceGeometry, min_angle_deg: float) -> Creases:
     """Crease ridges of the smoothed surface: top-hat normal-change rate, non-maximum suppressed,
-    above the peak of a fold of ``min_angle_deg``; pixels within two working pixels of the edge of
-    the surface are not examined (one-sided smoothing there)."""
+    above the peak of a fold of ``min_angle_deg``; pixels within RIM_PX working pixels of the edge
+    of the surface are not examined (one-sided smoothing there)."""
     valid = geometry.valid
     sigma_mm = geometry.sigma_mm
     fine, orientation = normal_variation(geometry.normals, geometry.pitch_mm)
@@ -57,7 +59,8 @@ def detect_creases(geometry: SurfaceGeometry, min_angle_deg: float) -> Creases:
     wide = masked_gaussian(geometry.normals, valid.astype(np.float32), coarse_sigma_px)
     wide /= np.maximum(np.linalg.norm(wide, axis=-1, keepdims=True), 1e-9)
     coarse, _ = normal_variation(wide, geometry.pitch_mm)
-    inner = cv2.erode(valid.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    inner = cv2.erode(valid.astype(np.uint8),
+                      np.ones((2 * RIM_PX + 1, 2 * RIM_PX + 1), np.uint8)).astype(bool)
     strength = np.where(inner, fine - coarse, 0.0).astype(np.float32)
     ridge = _non_maximum_suppression(strength, orientation)
     ridge &= strength > crease_threshold(min_angle_deg, sigma_mm)
@@ -71,15 +74,48 @@ def crease_distance(creases: Creases) -> np.ndarray:
     return cv2.distanceTransform((~creases.ridge).astype(np.uint8), cv2.DIST_L2, 5)
 
 
-def sharpen_normals(geometry: SurfaceGeometry, band: np.ndarray) -> SurfaceGeometry:
-    """Undo the smoothing blur across creases: inside ``band`` (pixels near a crease ridge) each
-    normal is replaced by that of the nearest valid pixel outside the band, which lies on the same
-    side of the crease, so the normal field steps at the ridge instead of turning gradually."""
+def sharpen_normals(geometry: SurfaceGeometry, creases: Creases, band_px: float
+                    ) -> tuple[SurfaceGeometry, np.ndarray]:
+    """Undo the smoothing blur across creases: within ``band_px`` (working pixels) of a crease
+    ridge each normal is replaced by that of the pixel just beyond the band straight across the
+    crease from the nearest ridge pixel, on the pixel's own side, so the normal field steps at the
+    ridge instead of turning gradually. Where that pixel is off the surface (in the acute corner
+    between a fold and the surface's edge) the nearest pixel beyond the bands on the same side of
+    the ridge pixel's line is taken (:func:`processing.shading.crease_sides.nearest_on_side`);
+    failing that, the nearest valid pixel beyond every band, which may lie on the other facet.
+
+    Returns the sharpened geometry and the valid pixels whose normal is known to be their own
+    facet's: off the ridges (which belong to both) and not sharpened by that last resort."""
+    own_facet = geometry.valid & ~creases.ridge
+    if not creases.ridge.any():
+        return geometry, own_facet
+    to_ridge, (ridge_r, ridge_c) = ndimage.distance_transform_edt(~creases.ridge,
+                                                                  return_indices=True)
+    band = to_ridge <= band_px
     source = geometry.valid & ~band
-    if not source.any() or not band.any():
-        return geometry
-    _, (rows, cols) = ndimage.distance_transform_edt(~source, return_indices=True)
-    normals = geometry.normals.copy()
     inside = band & geometry.valid
-    normals[inside] = geometry.normals[rows[inside], cols[inside]]
-    return replace(geometry, normals=normals)
+    if not source.any() or not inside.any():
+        return geometry, own_facet & ~inside
+    pr, pc = np.nonzero(inside)
+    qr, qc = ridge_r[pr, pc], ridge_c[pr, pc]
+    theta = creases.orientation[qr, qc]
+    across_c, across_r = np.cos(theta), np.sin(theta)
+    across = (pc - qc) * across_c + (pr - qr) * across_r
+    side = np.where(across >= 0, 1.0, -1.0)
+    shift = side * (band_px + 1.0) - across
+    h, w = source.shape
+    sr = np.clip(np.rint(pr + shift * across_r).astype(np.int64), 0, h - 1)
+    sc = np.clip(np.rint(pc + shift * across_c).astype(np.int64), 0, w - 1)
+    found = source[sr, sc]
+    lost = np.flatnonzero(~found)
+    if len(lost):
+        nr, nc, again = nearest_on_side(source, pr[lost], pc[lost], qr[lost], qc[lost],
+                                        theta[lost], side[lost], 1.0)
+        _, (near_r, near_c) = ndimage.distance_transform_edt(~source, return_indices=True)
+        sr[lost] = np.where(again, nr, near_r[pr[lost], pc[lost]])
+        sc[lost] = np.where(again, nc, near_c[pr[lost], pc[lost]])
+        found[lost] = again
+    normals = geometry.normals.copy()
+    normals[pr, pc] = geometry.normals[sr, sc]
+    own_facet[pr[~found], pc[~found]] = False
+    return replace(geometry, normals=normals), own_facet

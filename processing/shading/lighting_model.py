@@ -17,7 +17,9 @@ indistinguishable from shading.
 
 The normals are smoothed at a few millimetres, which blurs the shading step of a fold over the
 crease band; within that band each normal is replaced by the one on its side of the crease
-(:func:`processing.shading.creases.sharpen_normals`), so the model steps at the crease.
+(:func:`processing.shading.creases.sharpen_normals`), so the model steps at the crease. The
+pixels on the surface's rim and those not known to carry their own facet's normal are marked
+untrusted, and the step alignment does not read the model there.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from processing.shading.creases import sharpen_normals
+from processing.shading.creases import RIM_PX, Creases, crease_distance, sharpen_normals
 from processing.shading.normals import SurfaceGeometry
 from processing.shading.step_alignment import align_steps_to_edges
 
@@ -203,6 +205,7 @@ class FittedShading:
     working: np.ndarray  # (h, w) float32 log shading
     explained: float
     reach_px: float  # image pixels either side of an illumination edge its step is moved over
+    trusted: np.ndarray  # (h, w) bool: off the rim, with the normal of the pixel's own facet
 
     def on_image(self, edge_pixels: np.ndarray, crease_orientation: np.ndarray,
                  reach_px: np.ndarray | None = None) -> np.ndarray:
@@ -210,7 +213,8 @@ class FittedShading:
         them (:func:`processing.shading.step_alignment.align_steps_to_edges`) over
         ``reach_px`` (H,W: each edge pixel's own; ``self.reach_px`` for all if None)."""
         full = align_steps_to_edges(self.working, edge_pixels, crease_orientation,
-                                    self.reach_px if reach_px is None else reach_px)
+                                    self.reach_px if reach_px is None else reach_px,
+                                    self.trusted)
         return full.astype(np.float32)
 
 
@@ -218,7 +222,7 @@ def smooth_shading(
     image: np.ndarray,
     content_edges: np.ndarray,
     geometry: SurfaceGeometry,
-    crease_distance: np.ndarray,
+    creases: Creases,
     crease_exclusion_mm: float,
     min_explained: float,
 ) -> tuple[FittedShading | None, float]:
@@ -226,16 +230,17 @@ def smooth_shading(
     the share of the changes it explains; None for the model when that share is below
     ``min_explained`` (reflectance, not shading).
 
-    ``content_edges`` (H,W): reflectance edges no pair may span; ``crease_distance``: working-grid
-    distance to the crease ridges, within ``crease_exclusion_mm`` of which no pair may end. The
+    ``content_edges`` (H,W): reflectance edges no pair may span; ``creases``: the crease ridges
+    on the working grid, within ``crease_exclusion_mm`` of which no pair may end. The
     log shading is shifted so that its ``WHITE_PERCENTILE`` is 0."""
     w = content_edges.shape[1]
     size = geometry.valid.shape[::-1]
     valid = geometry.valid
     sigma_px = geometry.sigma_mm / geometry.pitch_mm
-    sharp = sharpen_normals(geometry, crease_distance <= SHARPEN_BAND_SIGMAS * sigma_px)
+    sharp, own_facet = sharpen_normals(geometry, creases, SHARPEN_BAND_SIGMAS * sigma_px)
+    to_creases = crease_distance(creases)
     blocked = cv2.resize(content_edges.astype(np.float32), size, interpolation=cv2.INTER_AREA) > 0
-    near = crease_distance <= crease_exclusion_mm / geometry.pitch_mm + 0.5
+    near = to_creases <= crease_exclusion_mm / geometry.pitch_mm + 0.5
     inner = cv2.erode(valid.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     small = cv2.resize(np.asarray(image, np.float32), size, interpolation=cv2.INTER_AREA)
     log_rgb = np.log(np.maximum(small, LUMINANCE_FLOOR))
@@ -246,5 +251,9 @@ def smooth_shading(
         return None, float(explained)
     log_shading -= np.percentile(log_shading[valid], WHITE_PERCENTILE)
     reach_px = (crease_exclusion_mm / geometry.pitch_mm + 2.0) * w / size[0]
+    # off the rim (where no crease is detected, so no normal sharpened) and on a known facet
+    trusted = own_facet & cv2.erode(valid.astype(np.uint8),
+                                    np.ones((2 * RIM_PX + 1, 2 * RIM_PX + 1), np.uint8),
+                                    borderValue=0).astype(bool)
     return FittedShading(_fill_invalid_nearest(log_shading, valid).astype(np.float32),
-                         float(explained), float(reach_px)), float(explained)
+                         float(explained), float(reach_px), trusted), float(explained)

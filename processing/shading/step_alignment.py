@@ -5,6 +5,12 @@ lies within a few image pixels of the true crease, whereas the image's shading s
 its illumination pixels (Canny edges on the crease, paper Sec. 5.1) mark it exactly. Next to an
 illumination pixel each image pixel takes the model value found by moving across the crease to a
 fixed distance on its own side of that edge, so the modelled step falls on the edge.
+
+Where a fold meets the page's outline that sample can land on the surface's rim, whose normals
+are smoothed from one side only and never sharpened (no crease is detected there), or off the
+surface, on values filled in from the nearest surface pixel, which may lie across the fold. Such
+a sample is replaced by the nearest pixel of the ``trusted`` working grid on the same side of the
+edge pixel's line and as far from it (:func:`processing.shading.crease_sides.nearest_on_side`).
 """
 
 from __future__ import annotations
@@ -13,17 +19,22 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
+from processing.shading.crease_sides import nearest_on_side
+
 
 def align_steps_to_edges(
     log_shading_working: np.ndarray,
     edge_pixels: np.ndarray,
     crease_orientation: np.ndarray,
     reach_px: float | np.ndarray,
+    trusted: np.ndarray | None = None,
 ) -> np.ndarray:
     """Upsample the working-grid log shading to the image grid of ``edge_pixels`` (H,W) bool;
     within ``reach_px`` (image pixels: one value, or (H,W) each edge pixel's own) of an edge
     pixel, sample it ``reach_px`` from that edge pixel on the pixel's own side, along the
-    across-crease direction ``crease_orientation`` (H,W) rad."""
+    across-crease direction ``crease_orientation`` (H,W) rad; a sample that reads a pixel off
+    ``trusted`` (working grid bool, every pixel if None) reads the nearest trusted pixel on its
+    side of the edge instead (module docstring)."""
     h, w = edge_pixels.shape
     scale_x = log_shading_working.shape[1] / w
     scale_y = log_shading_working.shape[0] / h
@@ -51,5 +62,28 @@ def align_steps_to_edges(
     values = ndimage.map_coordinates(
         log_shading_working, [sample_r, sample_c], order=1, mode="nearest"
     )
+    if trusted is not None:
+        off = np.flatnonzero(~_reads_only(trusted, sample_r, sample_c))
+        if len(off):
+            side = np.where(across[off] >= 0, 1.0, -1.0)
+            nr, nc, found = nearest_on_side(
+                trusted, sample_r[off], sample_c[off], (qr[off] + 0.5) * scale_y - 0.5,
+                (qc[off] + 0.5) * scale_x - 0.5,
+                np.arctan2(ty[off] / scale_y, tx[off] / scale_x), side, own[off] * scale_x)
+            values[off[found]] = log_shading_working[nr[found], nc[found]]
     full[pr, pc] = values
     return full
+
+
+
+def _reads_only(region: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Whether every pixel the bilinear interpolation at (``rows``, ``cols``) reads is in
+    ``region`` (false off the grid)."""
+    h, w = region.shape
+    ok = np.ones(len(rows), bool)
+    for r in (np.floor(rows).astype(np.int64), np.ceil(rows).astype(np.int64)):
+        for c in (np.floor(cols).astype(np.int64), np.ceil(cols).astype(np.int64)):
+            inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+            ok &= inside
+            ok[inside] &= region[r[inside], c[inside]]
+    return ok
