@@ -28,6 +28,10 @@ I = L R (Eq. 4) is additive:
    the page's outline the step is compared over a short span (the longer one would reach the
    table), and nothing is zeroed within ``OUTLINE_KEPT_PX`` of the outline, where the table
    would otherwise bleed into the page at the fold's end.
+   Without the model (``smooth=False``, or when it is refused) the illumination pixels are
+   kept to those whose step across the crease matches their crease's typical step, its median
+   along the crease (:mod:`processing.shading.crease_steps`): a content edge that the crease
+   runs beside or crosses at a shallow angle keeps its contrast.
 4. Poisson reintegration (Sec. 5.2, Eq. 5 and 6) of the gradient of the (model-corrected) log
    luminance, zeroed at the illumination pixels (widened by ``zero_radius_px``), with Dirichlet
    boundary = the (model-corrected) input. With the model, the solution is also held to the
@@ -51,7 +55,13 @@ from processing.depth_image import DepthImage
 from processing.errors import InputError
 from processing.shading.bleed import bleed_pixels
 from processing.shading.color import rgb_to_yuv, yuv_to_rgb
-from processing.shading.creases import crease_distance, detect_creases
+from processing.shading.crease_steps import (
+    SAME_LINE_MM,
+    crease_step_at,
+    matching_crease_step,
+    typical_crease_steps,
+)
+from processing.shading.creases import Creases, crease_distance, detect_creases
 from processing.shading.edge_continuation import continued_edges
 from processing.shading.illumination_edges import (
     SOBEL_STEP_RESPONSE,
@@ -82,6 +92,8 @@ EDGE_DIRECTION_TOLERANCE_DEG = 2.0
 # edge against the table crosses the fold, and zeroing there lets the table bleed into the page.
 PAGE_EDGE_MARGIN_PX = 1
 OUTLINE_KEPT_PX = 2  # the page's pixels this close to its outline keep their gradient
+# Without the lighting model a crease's typical step is its median over this far along it (mm)
+CREASE_STEP_RADIUS_MM = 25.0
 
 
 @dataclass(frozen=True)
@@ -275,8 +287,13 @@ def correct_shading(
     if options.edges:
         why = check_crease_content(candidates, bleed)
         if why is None:
+            zeroed, kept_bleed, left = _shading_edges_without_model(
+                image, log_y, near & ~bleed, bleed, mask, creases, pitch_mm, options)
+            if left:
+                notes.append(f"{left} edge pixels at creases kept their gradient: their step "
+                             "is not their crease's (content beside the crease)")
             corrected = _corrected(image, yuv, log_y, mask, np.zeros((h, w), np.float32),
-                                   candidates & ~bleed, bleed, crease_orientation, 0.0, options)
+                                   zeroed, kept_bleed, crease_orientation, 0.0, options)
             why = check_correction(image, corrected.image, corrected.gain, mask)
             if why is None:
                 return ShadingResult(corrected.image, corrected.illumination, corrected.bleed,
@@ -315,6 +332,27 @@ def _edge_gaps(image: np.ndarray, log_y: np.ndarray, matching: np.ndarray, page:
                                  orientation, options.bleed_angle_deg,
                                  options.canny_low * SOBEL_STEP_RESPONSE)
     return continued, gaps, gap_bleed, orientation
+
+
+def _shading_edges_without_model(image: np.ndarray, log_y: np.ndarray, edge_pixels: np.ndarray,
+                                 bleed: np.ndarray, page: np.ndarray, creases: Creases,
+                                 pitch_mm: float, options: ShadingOptions
+                                 ) -> tuple[np.ndarray, np.ndarray, int]:
+    """The edges alone (paper Sec. 5.1-5.3), kept to the ``edge_pixels`` whose step is their
+    crease's typical one (:mod:`processing.shading.crease_steps`): the pixels to zero (widened by
+    ``zero_radius_px``), the bleed pixels at creases that have a shading step, and how many edge
+    pixels were left (content beside a crease)."""
+    offset_px = options.coincidence_mm / pitch_mm + STEP_HALF_SPAN_PX
+    steps = typical_crease_steps(log_y, creases, offset_px, CREASE_STEP_RADIUS_MM / pitch_mm,
+                                 SAME_LINE_MM / pitch_mm)
+    shading = matching_crease_step(edge_pixels, log_y, steps, STEP_HALF_SPAN_PX,
+                                   options.step_tolerance, options.min_step)
+    r, c = np.nonzero(bleed)
+    typical, _ = crease_step_at(steps, r, c)
+    crossed = np.zeros_like(bleed)
+    crossed[r, c] = np.abs(typical) >= options.min_step
+    zeroed = dilate(shading, options.zero_radius_px) & page & ~bleed
+    return zeroed, crossed, int((edge_pixels & ~shading).sum())
 
 
 def _inside(mask: np.ndarray, margin_px: int) -> np.ndarray:

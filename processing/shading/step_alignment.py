@@ -75,7 +75,6 @@ def align_steps_to_edges(
     return full
 
 
-
 def _reads_only(region: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     """Whether every pixel the bilinear interpolation at (``rows``, ``cols``) reads is in
     ``region`` (false off the grid)."""
