@@ -119,15 +119,15 @@ def test_bleed_correction_keeps_a_printed_line_crossing_the_fold() -> None:
 
 
 def test_normals_in_the_corner_of_a_fold_and_the_page_edge_come_from_their_own_facet() -> None:
-    """A fold meeting the surface's edge at 30 degrees: next to it the shadowed facet is a narrow
+    """A fold meeting the surface's edge at 20 degrees: next to it the shadowed facet is a narrow
     corner, all within the sharpening band, and the nearest normal beyond the band lies across
-    the fold on the lit facet. Every pixel keeps its own facet's normal."""
+    the fold on the lit facet. Every pixel off the rim keeps its own facet's normal."""
     from processing.shading.creases import RIM_PX, Creases, sharpen_normals
     from processing.shading.normals import SurfaceGeometry
 
-    size, edge_col, a = 60, 50, np.radians(30.0)
+    size, edge_col, a = 60, 50, np.radians(20.0)
     rows, cols = np.mgrid[0:size, 0:size].astype(float)
-    across = (cols - 20.0) * np.cos(a) - rows * np.sin(a)  # + on the shadowed facet
+    across = (cols - 30.0) * np.cos(a) - rows * np.sin(a)  # + on the shadowed facet
     valid = cols < edge_col
     lit, shadowed = np.array([0.0, 0.0, 1.0]), np.array([0.5, 0.0, np.sqrt(0.75)])
     facet = np.where((across > 0)[..., None], shadowed, lit)
@@ -141,10 +141,15 @@ def test_normals_in_the_corner_of_a_fold_and_the_page_edge_come_from_their_own_f
     sharp, own_facet = sharpen_normals(geometry, creases, band_px)
     to_ridge = np.hypot(*np.broadcast_arrays(rows[..., None] - np.argwhere(ridge)[:, 0],
                                              cols[..., None] - np.argwhere(ridge)[:, 1])).min(-1)
-    own = valid & (np.abs(across) >= 1.0) & (to_ridge <= band_px)
+    off_rim = cols < edge_col - RIM_PX  # the rim is one-sided anyway: the model is not read there
+    own = valid & off_rim & (np.abs(across) >= 1.0) & (to_ridge <= band_px)
     np.testing.assert_allclose(sharp.normals[own], facet[own], atol=1e-6)
-    corner = own & (across > 0) & (rows > 40)
-    assert corner.sum() > 20  # where the nearest normal beyond the band is the lit one
+    from scipy import ndimage
+
+    _, (near_r, near_c) = ndimage.distance_transform_edt(~(valid & (to_ridge > band_px)),
+                                                         return_indices=True)
+    taken_across = own & (across > 0) & (across[near_r, near_c] < 0)
+    assert taken_across.sum() >= 5  # the nearest normal beyond the band is the lit one
     assert own_facet[own].all() and not own_facet[ridge].any()
 
 

@@ -77,15 +77,17 @@ def crease_distance(creases: Creases) -> np.ndarray:
 def sharpen_normals(geometry: SurfaceGeometry, creases: Creases, band_px: float
                     ) -> tuple[SurfaceGeometry, np.ndarray]:
     """Undo the smoothing blur across creases: within ``band_px`` (working pixels) of a crease
-    ridge each normal is replaced by that of the pixel just beyond the band straight across the
-    crease from the nearest ridge pixel, on the pixel's own side, so the normal field steps at the
-    ridge instead of turning gradually. Where that pixel is off the surface (in the acute corner
-    between a fold and the surface's edge) the nearest pixel beyond the bands on the same side of
-    the ridge pixel's line is taken (:func:`processing.shading.crease_sides.nearest_on_side`);
-    failing that, the nearest valid pixel beyond every band, which may lie on the other facet.
+    ridge each normal is replaced by that of the nearest valid pixel beyond the band, which lies
+    on the same side of the crease, so the normal field steps at the ridge instead of turning
+    gradually. But where a fold meets the surface's edge at an acute angle the facet between
+    them is narrower than the band, and the nearest pixel beyond it lies across the fold: there
+    (where the point just beyond the band straight across the crease from the nearest ridge
+    pixel, on the pixel's own side, is off the surface) the nearest pixel beyond the bands on
+    that side of the ridge pixel's line is taken
+    (:func:`processing.shading.crease_sides.nearest_on_side`), or failing that the nearest one.
 
     Returns the sharpened geometry and the valid pixels whose normal is known to be their own
-    facet's: off the ridges (which belong to both) and not sharpened by that last resort."""
+    facet's: off the ridges (which belong to both) and not from across such a corner."""
     own_facet = geometry.valid & ~creases.ridge
     if not creases.ridge.any():
         return geometry, own_facet
@@ -96,7 +98,9 @@ def sharpen_normals(geometry: SurfaceGeometry, creases: Creases, band_px: float
     inside = band & geometry.valid
     if not source.any() or not inside.any():
         return geometry, own_facet & ~inside
+    _, (near_r, near_c) = ndimage.distance_transform_edt(~source, return_indices=True)
     pr, pc = np.nonzero(inside)
+    sr, sc = near_r[pr, pc], near_c[pr, pc]
     qr, qc = ridge_r[pr, pc], ridge_c[pr, pc]
     theta = creases.orientation[qr, qc]
     across_c, across_r = np.cos(theta), np.sin(theta)
@@ -104,18 +108,18 @@ def sharpen_normals(geometry: SurfaceGeometry, creases: Creases, band_px: float
     side = np.where(across >= 0, 1.0, -1.0)
     shift = side * (band_px + 1.0) - across
     h, w = source.shape
-    sr = np.clip(np.rint(pr + shift * across_r).astype(np.int64), 0, h - 1)
-    sc = np.clip(np.rint(pc + shift * across_c).astype(np.int64), 0, w - 1)
-    found = source[sr, sc]
-    lost = np.flatnonzero(~found)
-    if len(lost):
-        nr, nc, again = nearest_on_side(source, pr[lost], pc[lost], qr[lost], qc[lost],
-                                        theta[lost], side[lost], 1.0)
-        _, (near_r, near_c) = ndimage.distance_transform_edt(~source, return_indices=True)
-        sr[lost] = np.where(again, nr, near_r[pr[lost], pc[lost]])
-        sc[lost] = np.where(again, nc, near_c[pr[lost], pc[lost]])
-        found[lost] = again
+    beyond_r = np.rint(pr + shift * across_r).astype(np.int64)
+    beyond_c = np.rint(pc + shift * across_c).astype(np.int64)
+    on_grid = (beyond_r >= 0) & (beyond_r < h) & (beyond_c >= 0) & (beyond_c < w)
+    corner = ~on_grid
+    corner[on_grid] = ~geometry.valid[beyond_r[on_grid], beyond_c[on_grid]]
+    corner = np.flatnonzero(corner)
+    if len(corner):
+        nr, nc, found = nearest_on_side(source, pr[corner], pc[corner], qr[corner],
+                                        qc[corner], theta[corner], side[corner], 1.0)
+        sr[corner[found]], sc[corner[found]] = nr[found], nc[found]
+        lost = corner[~found]
+        own_facet[pr[lost], pc[lost]] = False
     normals = geometry.normals.copy()
     normals[pr, pc] = geometry.normals[sr, sc]
-    own_facet[pr[~found], pc[~found]] = False
     return replace(geometry, normals=normals), own_facet
