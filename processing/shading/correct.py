@@ -288,7 +288,7 @@ def correct_shading(
         why = check_crease_content(candidates, bleed)
         if why is None:
             zeroed, kept_bleed, left = _shading_edges_without_model(
-                image, log_y, near & ~bleed, bleed, mask, creases, pitch_mm, options)
+                log_y, near & ~bleed, bleed, mask, creases, pitch_mm, options)
             if left:
                 notes.append(f"{left} edge pixels at creases kept their gradient: their step "
                              "is not their crease's (content beside the crease)")
@@ -334,10 +334,9 @@ def _edge_gaps(image: np.ndarray, log_y: np.ndarray, matching: np.ndarray, page:
     return continued, gaps, gap_bleed, orientation
 
 
-def _shading_edges_without_model(image: np.ndarray, log_y: np.ndarray, edge_pixels: np.ndarray,
-                                 bleed: np.ndarray, page: np.ndarray, creases: Creases,
-                                 pitch_mm: float, options: ShadingOptions
-                                 ) -> tuple[np.ndarray, np.ndarray, int]:
+def _shading_edges_without_model(log_y: np.ndarray, edge_pixels: np.ndarray, bleed: np.ndarray,
+                                 page: np.ndarray, creases: Creases, pitch_mm: float,
+                                 options: ShadingOptions) -> tuple[np.ndarray, np.ndarray, int]:
     """The edges alone (paper Sec. 5.1-5.3), kept to the ``edge_pixels`` whose step is their
     crease's typical one (:mod:`processing.shading.crease_steps`): the pixels to zero (widened by
     ``zero_radius_px``), the bleed pixels at creases that have a shading step, and how many edge
