@@ -24,7 +24,7 @@ from scipy.spatial import cKDTree
 
 from processing.shading.bleed import orientation_difference
 from processing.shading.creases import Creases
-from processing.shading.illumination_edges import across_difference
+from processing.shading.illumination_edges import across_difference, steps_match
 
 SAME_LINE_MM = 1.5  # ridge points this close to a point's line belong to its fold line
 SAME_DIRECTION_DEG = 10.0  # and run within this angle of it
@@ -38,6 +38,7 @@ class CreaseSteps:
     cols: np.ndarray  # (N,) float image columns
     orientation: np.ndarray  # (N,) across-crease direction, rad
     typical: np.ndarray  # (N,) median log step across the crease along ``orientation``
+    tree: cKDTree | None  # of (rows, cols); None without points
 
 
 def typical_crease_steps(log_y: np.ndarray, creases: Creases, offset_px: float,
@@ -53,9 +54,9 @@ def typical_crease_steps(log_y: np.ndarray, creases: Creases, offset_px: float,
     theta = creases.orientation[wr, wc].astype(np.float64)
     step = across_difference(log_y, rows, cols, theta, offset_px)
     typical = step.copy()
+    tree = cKDTree(np.column_stack([rows, cols])) if len(rows) else None
     if len(rows) > 1:
-        pairs = cKDTree(np.column_stack([rows, cols])).query_pairs(radius_px,
-                                                                   output_type="ndarray")
+        pairs = tree.query_pairs(radius_px, output_type="ndarray")
         i, j = np.concatenate([pairs[:, 0], pairs[:, 1]]), np.concatenate([pairs[:, 1],
                                                                            pairs[:, 0]])
         across = np.abs((cols[j] - cols[i]) * np.cos(theta[i])
@@ -71,17 +72,16 @@ def typical_crease_steps(log_y: np.ndarray, creases: Creases, offset_px: float,
         starts = np.searchsorted(i, np.arange(len(rows)))
         counts = np.diff(np.append(starts, len(i)))
         typical = 0.5 * (turned[starts + (counts - 1) // 2] + turned[starts + counts // 2])
-    return CreaseSteps(rows, cols, theta, typical)
+    return CreaseSteps(rows, cols, theta, typical, tree)
 
 
 def crease_step_at(steps: CreaseSteps, rows: np.ndarray, cols: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray]:
     """The typical step and the across-crease direction (rad) of the ridge point nearest to
     each image position (``rows``, ``cols``); zero steps where there is no ridge point."""
-    if not len(steps.rows):
+    if steps.tree is None:
         return np.zeros(len(rows)), np.zeros(len(rows))
-    _, nearest = cKDTree(np.column_stack([steps.rows, steps.cols])).query(
-        np.column_stack([rows, cols]))
+    _, nearest = steps.tree.query(np.column_stack([rows, cols]))
     return steps.typical[nearest], steps.orientation[nearest]
 
 
@@ -94,7 +94,6 @@ def matching_crease_step(pixels: np.ndarray, log_y: np.ndarray, steps: CreaseSte
     r, c = np.nonzero(pixels)
     typical, theta = crease_step_at(steps, r, c)
     observed = across_difference(log_y, r, c, theta, offset_px)
-    size = np.abs(typical)
-    ok = (size >= min_step) & (np.abs(observed - typical) <= tolerance * size)
+    ok = steps_match(observed, typical, tolerance, min_step)
     out[r[ok], c[ok]] = True
     return out

@@ -68,6 +68,14 @@ def across_difference(
     return ahead - behind
 
 
+def steps_match(observed: np.ndarray, expected: np.ndarray, tolerance: float,
+                min_step: float) -> np.ndarray:
+    """Whether each ``observed`` step matches the ``expected`` one to within ``tolerance`` of
+    it, the expected step being at least ``min_step`` (log luminance)."""
+    size = np.abs(expected)
+    return (size >= min_step) & (np.abs(observed - expected) <= tolerance * size)
+
+
 def matching_modelled_step(
     pixels: np.ndarray,
     log_y: np.ndarray,
@@ -85,8 +93,7 @@ def matching_modelled_step(
     theta = orientation[r, c]
     observed = across_difference(log_y, r, c, theta, offset_px)
     modelled = across_difference(log_shading, r, c, theta, offset_px)
-    size = np.abs(modelled)
-    ok = (size >= min_step) & (np.abs(observed - modelled) <= tolerance * size)
+    ok = steps_match(observed, modelled, tolerance, min_step)
     out = np.zeros_like(pixels)
     out[r[ok], c[ok]] = True
     return out
