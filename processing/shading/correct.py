@@ -228,6 +228,7 @@ def correct_shading(
             (edges & ~(candidates & ~bleed)) | (coarse & away & mask),
             geometry,
             creases,
+            dist_working,
             options.coincidence_mm,
             options.min_explained,
         )

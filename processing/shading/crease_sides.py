@@ -14,6 +14,16 @@ import numpy as np
 SEARCH_RADIUS_PX = 24  # farthest such a pixel is looked for (pixels of the region's grid)
 
 
+def in_region(region: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Whether each integer pixel (``rows``, ``cols``, any shape) is on the grid of ``region``
+    (h,w) bool and in it."""
+    h, w = region.shape
+    inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+    hit = np.zeros(np.shape(rows), bool)
+    hit[inside] = region[rows[inside], cols[inside]]
+    return hit
+
+
 def nearest_on_side(region: np.ndarray, rows: np.ndarray, cols: np.ndarray,
                     line_r: np.ndarray, line_c: np.ndarray, theta: np.ndarray,
                     side: np.ndarray, margin_px: float | np.ndarray
@@ -37,9 +47,7 @@ def nearest_on_side(region: np.ndarray, rows: np.ndarray, cols: np.ndarray,
         sl = slice(start, start + 256)
         cand_r = base_r[sl, None] + dr[None, :]
         cand_c = base_c[sl, None] + dc[None, :]
-        inside = (cand_r >= 0) & (cand_r < h) & (cand_c >= 0) & (cand_c < w)
-        ok = np.zeros(cand_r.shape, bool)
-        ok[inside] = region[cand_r[inside], cand_c[inside]]
+        ok = in_region(region, cand_r, cand_c)
         across = ((cand_c - line_c[sl, None]) * np.cos(theta[sl, None])
                   + (cand_r - line_r[sl, None]) * np.sin(theta[sl, None]))
         ok &= side[sl, None] * across >= margin[sl, None]

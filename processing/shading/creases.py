@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from processing.shading.crease_sides import nearest_on_side
+from processing.shading.crease_sides import in_region, nearest_on_side
 from processing.shading.normals import SurfaceGeometry, masked_gaussian, normal_variation
 
 COARSE_SCALE = 3.0
@@ -107,13 +107,9 @@ def sharpen_normals(geometry: SurfaceGeometry, creases: Creases, band_px: float
     across = (pc - qc) * across_c + (pr - qr) * across_r
     side = np.where(across >= 0, 1.0, -1.0)
     shift = side * (band_px + 1.0) - across
-    h, w = source.shape
     beyond_r = np.rint(pr + shift * across_r).astype(np.int64)
     beyond_c = np.rint(pc + shift * across_c).astype(np.int64)
-    on_grid = (beyond_r >= 0) & (beyond_r < h) & (beyond_c >= 0) & (beyond_c < w)
-    corner = ~on_grid
-    corner[on_grid] = ~geometry.valid[beyond_r[on_grid], beyond_c[on_grid]]
-    corner = np.flatnonzero(corner)
+    corner = np.flatnonzero(~in_region(geometry.valid, beyond_r, beyond_c))
     if len(corner):
         nr, nc, found = nearest_on_side(source, pr[corner], pc[corner], qr[corner],
                                         qc[corner], theta[corner], side[corner], 1.0)

@@ -31,7 +31,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from processing.shading.creases import RIM_PX, Creases, crease_distance, sharpen_normals
+from processing.shading.creases import RIM_PX, Creases, sharpen_normals
 from processing.shading.normals import SurfaceGeometry
 from processing.shading.step_alignment import align_steps_to_edges
 
@@ -223,6 +223,7 @@ def smooth_shading(
     content_edges: np.ndarray,
     geometry: SurfaceGeometry,
     creases: Creases,
+    crease_distance: np.ndarray,
     crease_exclusion_mm: float,
     min_explained: float,
 ) -> tuple[FittedShading | None, float]:
@@ -231,16 +232,16 @@ def smooth_shading(
     ``min_explained`` (reflectance, not shading).
 
     ``content_edges`` (H,W): reflectance edges no pair may span; ``creases``: the crease ridges
-    on the working grid, within ``crease_exclusion_mm`` of which no pair may end. The
+    on the working grid and ``crease_distance`` the distance to them (working pixels), within
+    ``crease_exclusion_mm`` of which no pair may end. The
     log shading is shifted so that its ``WHITE_PERCENTILE`` is 0."""
     w = content_edges.shape[1]
     size = geometry.valid.shape[::-1]
     valid = geometry.valid
     sigma_px = geometry.sigma_mm / geometry.pitch_mm
     sharp, own_facet = sharpen_normals(geometry, creases, SHARPEN_BAND_SIGMAS * sigma_px)
-    to_creases = crease_distance(creases)
     blocked = cv2.resize(content_edges.astype(np.float32), size, interpolation=cv2.INTER_AREA) > 0
-    near = to_creases <= crease_exclusion_mm / geometry.pitch_mm + 0.5
+    near = crease_distance <= crease_exclusion_mm / geometry.pitch_mm + 0.5
     inner = cv2.erode(valid.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     small = cv2.resize(np.asarray(image, np.float32), size, interpolation=cv2.INTER_AREA)
     log_rgb = np.log(np.maximum(small, LUMINANCE_FLOOR))

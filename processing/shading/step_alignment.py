@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from processing.shading.crease_sides import nearest_on_side
+from processing.shading.crease_sides import in_region, nearest_on_side
 
 
 def align_steps_to_edges(
@@ -78,11 +78,8 @@ def align_steps_to_edges(
 def _reads_only(region: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     """Whether every pixel the bilinear interpolation at (``rows``, ``cols``) reads is in
     ``region`` (false off the grid)."""
-    h, w = region.shape
     ok = np.ones(len(rows), bool)
     for r in (np.floor(rows).astype(np.int64), np.ceil(rows).astype(np.int64)):
         for c in (np.floor(cols).astype(np.int64), np.ceil(cols).astype(np.int64)):
-            inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
-            ok &= inside
-            ok[inside] &= region[r[inside], c[inside]]
+            ok &= in_region(region, r, c)
     return ok
